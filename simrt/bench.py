@@ -246,7 +246,11 @@ def step(quick: bool = False) -> dict:
     return out
 
 
-def run(what: str, quick: bool = False) -> dict:
+def run(what: str, quick: bool = False, duration: float | None = None) -> dict:
+    if what == "rt":
+        from simrt.runtime.bench import rt
+
+        return rt(quick, duration)
     if what == "geometry":
         return geometry(quick)
     if what == "contact":

@@ -137,7 +137,7 @@ def cmd_validate(a) -> int:
 def cmd_bench(a) -> int:
     from simrt import bench
 
-    res = bench.run(a.what, quick=a.quick)
+    res = bench.run(a.what, quick=a.quick, duration=a.duration)
     if a.json:
         _dump(res)
     else:
@@ -172,9 +172,6 @@ def cmd_run(a) -> int:
         return run_scenario(a.scenario, a.out)
     if not a.track:
         raise SystemExit("simrt run: give the track: --track TRACK.toml")
-    if a.mode != "afap":
-        raise SystemExit("simrt run: only --mode afap runs here; the real-time loop is "
-                         "the daemon's (simrt.runtime)")
     from simrt import sim
     from simrt.core import fields as F
 
@@ -193,10 +190,23 @@ def cmd_run(a) -> int:
         print(f"simrt run: warning: the track ends after {left:.1f} s at this speed; "
               f"running {left:.1f} s of the {duration:g} s asked", file=sys.stderr)
         duration = left
-    r = sim.simulate(model, d, duration)
+    rts = None
+    if a.mode == "realtime" or a.layout:
+        from simrt.runtime import loop
+        from simrt.runtime.workers import layout_path, load_layout
+
+        lay = load_layout(layout_path(a.layout or "inline"))
+        if a.wait:
+            lay = lay.model_copy(update={"wait": a.wait})
+        r, rts, d, _ = loop.simulate(model, d, lay, duration, realtime=a.mode == "realtime")
+    else:
+        r = sim.simulate(model, d, duration)
     summ = sim.summary(model, d, r)
     summ.update(vehicle=str(a.vehicle), track=str(a.track), contact=a.contact,
-                law=model.law.law, dt=a.dt, method=a.method)
+                law=model.law.law, dt=a.dt, method=a.method, mode=a.mode)
+    if rts is not None:
+        summ.update(lateness_us=rts["lateness_us"], compute_us=rts["compute_us"],
+                    overruns=rts["overruns"], degraded=rts["degraded"], rt=rts)
     if a.plot:
         from simrt.plots import run_plot
 
@@ -206,10 +216,45 @@ def cmd_run(a) -> int:
     else:
         print(f"{summ['sim_time_s']:.3f} s simulated in {summ['wall_s']:.2f} s "
               f"(x{summ['realtime_factor']} real time), status {summ['status_flags'] or 'ok'}")
+        if rts is not None:
+            print(f"  {rts['layout']} ({rts['wait']}), {rts['mode']}: compute "
+                  f"p50/p99/p99.9/max {_pcts(rts['compute_us'])} us, lateness "
+                  f"{_pcts(rts['lateness_us'])} us, {rts['overruns']} overruns"
+                  + (f", DEGRADED (lost {', '.join(rts['lost_workers'])})"
+                     if rts["degraded"] else ""))
+            for w in rts["warnings"]:
+                print(f"  host: {w}", file=sys.stderr)
         for w in summ["wheels"]:
             print(f"  {w['wheel']:<18} Q_max {w['Q_max_N'] / 1e3:7.1f} kN  Y_max "
                   f"{w['Y_max_N'] / 1e3:6.1f} kN  Y/Q_max {w['YQ_max']:5.2f}")
     return 0 if not summ["status"] & F.STATUS_NAN else 1
+
+
+def _pcts(p: dict) -> str:
+    return "/".join("-" if p[k] is None else f"{p[k]:.0f}" for k in ("p50", "p99", "p99.9",
+                                                                     "max"))
+
+
+def cmd_doctor(a) -> int:
+    from simrt.runtime import doctor
+    from simrt.runtime.workers import cpus, layout_path, load_layout
+
+    if a.layout:
+        lay = load_layout(layout_path(a.layout))
+        need = 1 + len(lay.workers)
+        return doctor.main(cpus(lay) or None, need, as_json=a.json)
+    return doctor.main(None, None, as_json=a.json)
+
+
+def cmd_record(a) -> int:
+    from simrt.record.check import check, render
+
+    rep = check(a.file)
+    if a.json:
+        _dump(rep)
+    else:
+        print(render(rep))
+    return 0 if rep["ok"] else 1
 
 
 def parser() -> argparse.ArgumentParser:
@@ -226,7 +271,12 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--duration", type=float, help="seconds (default: 20 or to the track end)")
     r.add_argument("--dt", type=float, default=5e-4, help="fixed step (s)")
     r.add_argument("--method", choices=["rk4", "dopri5"], default="rk4")
-    r.add_argument("--mode", choices=["afap", "rt"], default="afap")
+    r.add_argument("--mode", choices=["afap", "realtime"], default="afap",
+                   help="as fast as possible, or paced at dt on the real-time loop")
+    r.add_argument("--layout", help="core layout (config/rt/NAME.toml or a file): runs on "
+                                    "the runtime's loop and contact workers")
+    r.add_argument("--wait", choices=["spin", "yield"],
+                   help="override the layout's wait policy (yield when oversubscribed)")
     r.add_argument("--contact", choices=["table", "online"], default="table")
     r.add_argument("--contact-stages", choices=["every", "first"], default="every",
                    help="contact search once per step (carried to the stages) or per stage")
@@ -241,6 +291,20 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--scenario", default=str(DEFAULT_SCENARIO))
     r.add_argument("--out", default=str(ROOT / "out"))
     r.set_defaults(fn=cmd_run)
+
+    dr = sub.add_parser("doctor", help="the host's readiness for a core layout (RT kernel, "
+                                       "isolated cores, limits); exit 1 on blockers")
+    dr.add_argument("--layout", help="config/rt/NAME.toml or a file")
+    dr.add_argument("--json", action="store_true")
+    dr.set_defaults(fn=cmd_doctor)
+
+    rc = sub.add_parser("record", help="recordings (MCAP)")
+    rcs = rc.add_subparsers(dest="record_cmd", required=True)
+    rck = rcs.add_parser("check", help="what a recording holds and what was lost; exit 1 "
+                                       "unless complete with every hash right")
+    rck.add_argument("file")
+    rck.add_argument("--json", action="store_true")
+    rck.set_defaults(fn=cmd_record)
 
     c = sub.add_parser("conicity", help="equivalent conicity (EN 15302 integration method)")
     c.add_argument("--delta-r", help="CSV with columns y_mm,delta_r_mm (EN 15302 signs)")
@@ -297,9 +361,11 @@ def parser() -> argparse.ArgumentParser:
     v.set_defaults(fn=cmd_validate)
 
     be = sub.add_parser("bench", help="benchmarks (timings), JSON")
-    be.add_argument("what", choices=["geometry", "contact", "step"])
+    be.add_argument("what", choices=["geometry", "contact", "step", "rt"])
     be.add_argument("--json", action="store_true")
     be.add_argument("--quick", action="store_true", help="fewer repetitions")
+    be.add_argument("--duration", type=float,
+                    help="rt: seconds of real-time running (default 60, --quick 5)")
     be.set_defaults(fn=cmd_bench)
 
     t = sub.add_parser("table", help="build (or find cached) contact tables of a wheelset")

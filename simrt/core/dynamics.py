@@ -35,9 +35,11 @@ from simrt.core.contact import wheel_force
 from simrt.core.rigid import cross, mtv, mv, rot
 from simrt.core.track import at as track_at
 
-# per-wheel scratch ahead of the search's work array: pose, v_o, w, loads, the pose of
-# the step's first stage, and the patches of the current stage
-SCR_POSE0 = F.N_POSE + 12
+# per-wheel scratch ahead of the search's work array: pose, v_o, w, loads, status, the
+# pose of the step's first stage, and the patches of the current stage
+SCR_LOADS = F.N_POSE + 6  # 6 loads on the wheelset centre, then the track-mass reaction
+SCR_STATUS = F.N_POSE + 12
+SCR_POSE0 = F.N_POSE + 13
 SCR_PATCH = SCR_POSE0 + F.N_POSE
 SCR_FORCE = SCR_PATCH + F.MAX_PATCHES * F.N_PATCH
 WHEEL_SCRATCH = SCR_FORCE + F.MAX_PATCHES * F.N_FORCE
@@ -216,8 +218,24 @@ def _taylor(base, now, n, pose0, pose, prominence):
 
 
 @njit(cache=True)
+def wheel(M, d, xo, dxo, wheel, stage):
+    """Contact of one wheel (index 2 w + (0 left, 1 right)) for an integrator stage.
+
+    Reads the state at d[xo:] and the kinematics of ``begin``; writes only the wheel's own
+    blocks and scratch (its loads and status in the scratch for ``finish``), so the wheels
+    of a stage can run in any order, or in other processes sharing d.
+    """
+    scal, bodies, ws, pairs, pw, pr, susp, track, law, ftab, tables, tcount, tgrid, adr = M
+    w = wheel // 2
+    side = 1 if wheel % 2 == 0 else -1
+    wl = int(adr[F.A_WORK]) + wheel * int(adr[F.A_WORK_LEN])
+    d[wl + SCR_STATUS] = _wheel(scal, bodies, ws, pairs, pw, pr, law, ftab, tables, tcount,
+                                tgrid, adr, d, xo, dxo, w, side, stage)
+
+
+@njit(cache=True)
 def _wheel(scal, bodies, ws, pairs, pw, pr, law, ftab, tables, tcount, tgrid, adr, d, xo, dxo,
-           acc, w, side, stage):
+           w, side, stage):
     """Contact of one wheel: pose over its displaced rail, patches, forces, loads, outputs.
 
     Stage 0 writes the patches, forces and outputs to the Data blocks; later stages work in
@@ -310,15 +328,10 @@ def _wheel(scal, bodies, ws, pairs, pw, pr, law, ftab, tables, tcount, tgrid, ad
     # loads on the wheelset (track axes): forces and moments about the wheel origin
     wheel_force(side, pose, patches, forces, n, res)
     fx, fy, fz = res[0], res[1], res[2]
-    mx, my, mz = res[3], res[4], res[5]
     ex, ey, ez = cross(ox, oy, oz, fx, fy, fz)  # to the centre of mass
-    o = acc + b * 6
-    d[o] += fx
-    d[o + 1] += fy
-    d[o + 2] += fz
-    d[o + 3] += mx + ex
-    d[o + 4] += my + ey
-    d[o + 5] += mz + ez
+    res[3] += ex
+    res[4] += ey
+    res[5] += ez
     power = 0.0
     tg = 0.0
     n_in = 0  # patches carrying load
@@ -355,9 +368,6 @@ def _wheel(scal, bodies, ws, pairs, pw, pr, law, ftab, tables, tcount, tgrid, ad
         else:
             for k in (F.WO_NADAL, F.WO_ANGLE, F.WO_XI, F.WO_ETA, F.WO_PHI):
                 d[wo + k] = 0.0
-    # reaction on the track mass (the wheels push the rails the other way)
-    if ts >= 0:
-        d[acc + bodies.shape[0] * 6 + w] -= fy
     return status | (0 if n_in > 0 else F.STATUS_LOSS)
 
 
@@ -367,24 +377,47 @@ def deriv(M, d, xo, dxo, stage):
 
     Stage 0 (the step's first) does the contact search or lookup and writes the outputs;
     later stages reuse its patches (see ``_wheel``). Returns status flags (STATUS_*).
+    The three parts, ``begin``, ``wheel`` for every wheel and ``finish``, are what the
+    real-time runtime spreads over its contact workers (one exchange per stage).
     """
-    write = stage == 0
-    scal, bodies, ws, pairs, pw, pr, susp, track, law, ftab, tables, tcount, tgrid, adr = M
-    n_state = int(adr[F.A_N_STATE])
-    nb = bodies.shape[0]
-    nw = ws.shape[0]
+    begin(M, d, xo, dxo)
+    for k in range(2 * M[2].shape[0]):
+        wheel(M, d, xo, dxo, k, stage)
+    return finish(M, d, xo, dxo, stage)
+
+
+@njit(cache=True)
+def begin(M, d, xo, dxo):
+    """First part of a derivative: cleared loads, kinematics of every body, suspension."""
+    scal, bodies, ws, susp, adr = M[0], M[1], M[2], M[6], M[13]
     acc = int(adr[F.A_ACCEL])
-    for k in range(nb * 6 + nw):
+    for k in range(bodies.shape[0] * 6 + ws.shape[0]):
         d[acc + k] = 0.0
-    for k in range(n_state):
+    for k in range(int(adr[F.A_N_STATE])):
         d[dxo + k] = 0.0
     _kinematics(M, d, xo)
     _suspension(scal, bodies, susp, int(adr[F.A_KIN]), d, xo, dxo, acc)
+
+
+@njit(cache=True)
+def finish(M, d, xo, dxo, stage):
+    """Last part of a derivative: the wheels' loads summed in wheel order (the same sums
+    whichever process computed them), brakes, traction and the equations of motion."""
+    write = stage == 0
+    scal, bodies, ws, pairs, pw, pr, susp, track, law, ftab, tables, tcount, tgrid, adr = M
+    nb = bodies.shape[0]
+    nw = ws.shape[0]
+    acc = int(adr[F.A_ACCEL])
     status = 0
-    for w in range(nw):
-        for side in (1, -1):
-            status |= _wheel(scal, bodies, ws, pairs, pw, pr, law, ftab, tables, tcount, tgrid,
-                             adr, d, xo, dxo, acc, w, side, stage)
+    for k in range(2 * nw):
+        w = k // 2
+        wl = int(adr[F.A_WORK]) + k * int(adr[F.A_WORK_LEN])
+        o = acc + int(ws[w, F.W_BODY]) * 6
+        for j in range(6):
+            d[o + j] += d[wl + SCR_LOADS + j]
+        if ws[w, F.W_T_STATE] >= 0:  # reaction on the track mass
+            d[acc + nb * 6 + w] -= d[wl + SCR_LOADS + 1]
+        status |= int(d[wl + SCR_STATUS])
     g = scal[F.M_GRAVITY]
     v = d[xo + 1]
     # longitudinal motion of the vehicle

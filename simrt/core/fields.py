@@ -258,6 +258,53 @@ KIN_FIELDS = tuple((f"o{i}", "m", "") for i in range(3)) + tuple(
 N_KIN = len(KIN_FIELDS)
 
 
+# Control segment of the real-time runtime (int64 words). The dynamics process publishes a
+# stage (its offsets, then the sequence number with release); each contact worker owns one
+# 64-byte line with its done counter: the header line, then one line per worker.
+CTL_LINE = 8  # int64 words per cache line
+CTL_FIELDS = (
+    ("seq", "-", "sequence number of the published stage (release store by the dynamics)"),
+    ("xo", "-", "Data offset of the stage's state"),
+    ("dxo", "-", "Data offset of the stage's derivative"),
+    ("stage", "-", "integrator stage index (0: the step's first)"),
+    ("cmd", "-", "0 serve, 1 quit"),
+    ("n_workers", "-", "worker lines that follow the header"),
+    ("stop", "-", "stop request to the loop (supervisor -> loop; written once)"),
+    ("wake_ns", "ns", "deadline of the next step (0: afap); idle workers may sleep to it"),
+)
+WORKER_FIELDS = (
+    ("done", "-", "sequence number of the last stage this worker finished (release store)"),
+    ("state", "-", "0 starting, 1 ready, 2 gone (quit or evicted)"),
+    ("pid", "-", "process id"),
+    ("beats", "-", "stages served"),
+)
+
+# Clock and counters of the real-time loop (int64 words, ns where timed), kept between the
+# loop's calls so deadlines run on across them.
+RT_FIELDS = (
+    ("next_ns", "ns", "absolute deadline (CLOCK_MONOTONIC) of the next step"),
+    ("period_ns", "ns", "step period; 0 runs as fast as possible (afap)"),
+    ("spin_ns", "ns", "busy-wait this long before each deadline instead of sleeping"),
+    ("timeout_ns", "ns", "a worker silent this long in a stage is lost"),
+    ("spin", "-", "1: spin while waiting for workers, 0: yield"),
+    ("overrun_limit", "-", "safe-stop after this many consecutive overruns; 0: continue"),
+    ("loss_stop", "-", "1: safe-stop when a worker is lost, 0: compute its wheels inline"),
+    ("steps", "-", "steps done"),
+    ("overruns", "-", "steps that ended after the next step's deadline"),
+    ("missed", "-", "periods skipped after overruns (the simulation's lag, in steps)"),
+    ("consecutive", "-", "current run of consecutive overruns"),
+    ("worst_consecutive", "-", "longest run of consecutive overruns"),
+    ("late_max_ns", "ns", "largest lateness (wake-up after the deadline)"),
+    ("compute_max_ns", "ns", "largest compute time of a step"),
+    ("lost", "-", "mask of the workers lost so far"),
+    ("status", "-", "OR of the steps' status flags"),
+    ("reason", "-", "why the last call ended: 0 done, 1 stop request, 2 NaN, "
+                    "3 overruns, 4 worker lost"),
+    ("tel_rows", "-", "telemetry rows written by the last call"),
+)
+RT_BINS = 20000  # histogram bins of 1 us (the last one collects everything beyond)
+END_DONE, END_STOP, END_NAN, END_OVERRUN, END_LOST = 0, 1, 2, 3, 4
+
 def _generate(prefix, table):
     for i, (name, _unit, _doc) in enumerate(table):
         globals()[f"{prefix}_{name.upper()}"] = i
@@ -281,3 +328,6 @@ _generate("AO", AXLE_OUT_FIELDS)
 _generate("VO", VEH_OUT_FIELDS)
 _generate("A", ADR_FIELDS)
 _generate("K", KIN_FIELDS)
+_generate("X", CTL_FIELDS)
+_generate("WK", WORKER_FIELDS)
+_generate("RT", RT_FIELDS)

@@ -24,28 +24,47 @@ DOPRI5 = (np.array([
 
 
 @njit(cache=True)
-def _rk(M, d, dt, a, bw):
-    """One explicit RK step of the state in place; outputs from the first stage."""
+def stage_state(M, d, dt, a, i):
+    """State of stage i (x + dt sum_j a_ij k_j) into the stage buffer; its offset."""
     adr = M[13]
     n = int(adr[F.A_N_STATE])
     x = int(adr[F.A_STATE])
     stg = int(adr[F.A_STAGE])
     tmp = int(adr[F.A_XTMP])
-    ns = bw.shape[0]
-    status = deriv(M, d, x, stg, 0)
-    for i in range(1, ns):
-        for k in range(n):
-            acc = d[x + k]
-            for j in range(i):
-                if a[i, j] != 0.0:
-                    acc += dt * a[i, j] * d[stg + j * n + k]
-            d[tmp + k] = acc
-        status |= deriv(M, d, tmp, stg + i * n, i) & ~F.STATUS_LOSS
+    for k in range(n):
+        acc = d[x + k]
+        for j in range(i):
+            if a[i, j] != 0.0:
+                acc += dt * a[i, j] * d[stg + j * n + k]
+        d[tmp + k] = acc
+    return tmp
+
+
+@njit(cache=True)
+def combine(M, d, dt, bw):
+    """The step's new state from the stage derivatives (weights bw), in place."""
+    adr = M[13]
+    n = int(adr[F.A_N_STATE])
+    x = int(adr[F.A_STATE])
+    stg = int(adr[F.A_STAGE])
     for k in range(n):
         acc = 0.0
-        for i in range(ns):
+        for i in range(bw.shape[0]):
             acc += bw[i] * d[stg + i * n + k]
         d[x + k] += dt * acc
+
+
+@njit(cache=True)
+def _rk(M, d, dt, a, bw):
+    """One explicit RK step of the state in place; outputs from the first stage."""
+    adr = M[13]
+    n = int(adr[F.A_N_STATE])
+    stg = int(adr[F.A_STAGE])
+    status = deriv(M, d, int(adr[F.A_STATE]), stg, 0)
+    for i in range(1, bw.shape[0]):
+        xi = stage_state(M, d, dt, a, i)
+        status |= deriv(M, d, xi, stg + i * n, i) & ~F.STATUS_LOSS
+    combine(M, d, dt, bw)
     return status
 
 

@@ -38,13 +38,25 @@ def _checks(M, d):
 @njit(cache=True)
 def step(M, d):
     """Advance the model by one step of M's dt; returns the step's status flags."""
+    before(M, d)
+    status = dopri5(M, d, M[0][F.M_DT]) if M[0][F.M_METHOD] == 1.0 else rk4(M, d, M[0][F.M_DT])
+    return after(M, d, status)
+
+
+@njit(cache=True)
+def before(M, d):
+    """What a step does ahead of its integrator: the prescribed speed taken from the inputs."""
     scal, adr = M[0], M[13]
-    dt = scal[F.M_DT]
     if scal[F.M_SPEED_MODE] == 1.0:
         d[int(adr[F.A_STATE]) + 1] = d[int(adr[F.A_IN_GLOBAL]) + F.GI_SPEED_SET]
-    status = dopri5(M, d, dt) if scal[F.M_METHOD] == 1.0 else rk4(M, d, dt)
+
+
+@njit(cache=True)
+def after(M, d, status):
+    """What a step does after its integrator: checks, clock, step counter, status output."""
+    adr = M[13]
     status |= _checks(M, d)
-    d[int(adr[F.A_TIME])] += dt
+    d[int(adr[F.A_TIME])] += M[0][F.M_DT]
     d[int(adr[F.A_STEP])] += 1.0
     d[int(adr[F.A_OUT_VEH]) + F.VO_STATUS] = status
     return status

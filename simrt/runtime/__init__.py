@@ -1,0 +1,1 @@
+"""Real-time runtime: process set-up, host checks, shared memory and the loop."""

@@ -1,0 +1,135 @@
+"""The step spread over contact workers (numba): one exchange per integrator stage.
+
+Per stage the dynamics process computes the kinematics and suspension (``begin``), writes
+the stage's offsets into the control segment and publishes its sequence number with a
+release store; every worker (acquire) computes the contact of its wheels in the shared Data
+buffer and publishes its done counter (release); the dynamics computes its own wheels,
+waits for the workers (acquire) and sums the wheel loads in wheel order (``finish``). The
+arithmetic is the inline step's, in the same order, so every layout gives the same bits.
+
+A worker that has not answered within ``timeout_ns`` of the wait's start is evicted: its
+wheels are computed inline from then on (degraded) and its bit is set in the lost mask.
+"""
+
+from numba import njit
+
+from simrt.core import fields as F
+from simrt.core.dynamics import begin, finish, wheel
+from simrt.core.integrate import DOPRI5, RK4, combine, stage_state
+from simrt.core.step import after, before
+from simrt.runtime.shm import clock_ns, cpu_yield, load_acquire, sleep_until_ns, store_release
+
+READY, GONE = 1, 2
+
+
+@njit(cache=True)
+def _wait_done(ctl, k, seq, spin, deadline_ns):
+    """Wait until worker k has finished stage seq; False once deadline_ns has passed."""
+    at = F.CTL_LINE * (1 + k) + F.WK_DONE
+    i = 0
+    while load_acquire(ctl, at) < seq:
+        i += 1
+        if not spin:
+            cpu_yield()
+        if (i & 63) == 0 and clock_ns() > deadline_ns:
+            return load_acquire(ctl, at) >= seq
+    return True
+
+
+@njit(cache=True)
+def stage(M, d, ctl, owner, xo, dxo, stg, spin, timeout_ns):
+    """One derivative evaluation with the wheels spread over the workers.
+
+    owner[k]: the worker computing wheel k (-1: this process). Returns (status, lost mask).
+    """
+    begin(M, d, xo, dxo)
+    nwk = ctl[F.X_N_WORKERS]
+    seq = ctl[F.X_SEQ] + 1
+    busy = 0
+    for k in range(owner.shape[0]):
+        if owner[k] >= 0:
+            busy |= 1 << owner[k]
+    if busy:
+        ctl[F.X_XO] = xo
+        ctl[F.X_DXO] = dxo
+        ctl[F.X_STAGE] = stg
+        store_release(ctl, F.X_SEQ, seq)
+    for k in range(owner.shape[0]):
+        if owner[k] < 0:
+            wheel(M, d, xo, dxo, k, stg)
+    lost = 0
+    if busy:
+        deadline = clock_ns() + timeout_ns
+        for j in range(nwk):
+            if busy & (1 << j) and not _wait_done(ctl, j, seq, spin, deadline):
+                lost |= 1 << j
+                store_release(ctl, F.CTL_LINE * (1 + j) + F.WK_STATE, GONE)
+                for k in range(owner.shape[0]):
+                    if owner[k] == j:
+                        owner[k] = -1
+                        wheel(M, d, xo, dxo, k, stg)
+    return finish(M, d, xo, dxo, stg), lost
+
+
+@njit(cache=True)
+def pool_step(M, d, ctl, owner, spin, timeout_ns):
+    """``core.step.step`` with every stage's wheels spread over the workers.
+
+    Returns (status flags, mask of the workers lost during the step).
+    """
+    before(M, d)
+    scal, adr = M[0], M[13]
+    dt = scal[F.M_DT]
+    if scal[F.M_METHOD] == 1.0:
+        a, bw = DOPRI5[0], DOPRI5[1]
+    else:
+        a, bw = RK4[0], RK4[1]
+    n = int(adr[F.A_N_STATE])
+    stg = int(adr[F.A_STAGE])
+    status, lost = stage(M, d, ctl, owner, int(adr[F.A_STATE]), stg, 0, spin, timeout_ns)
+    for i in range(1, bw.shape[0]):
+        xi = stage_state(M, d, dt, a, i)
+        s, lo = stage(M, d, ctl, owner, xi, stg + i * n, i, spin, timeout_ns)
+        status |= s & ~F.STATUS_LOSS
+        lost |= lo
+    combine(M, d, dt, bw)
+    return after(M, d, status), lost
+
+
+@njit(cache=True)
+def serve(M, d, ctl, k, wheels, spin, margin_ns):
+    """A contact worker's loop: wait for a stage, compute its wheels, publish done.
+
+    spin: busy-wait (isolated cores). Otherwise yield while waiting and, after a step's
+    last stage, sleep until margin_ns before the next step's deadline (``X_WAKE_NS``), so
+    an idle worker neither starves a shared core nor trips the kernel's RT throttling.
+    Ends on the quit command or when the dynamics has evicted it. Returns stages served.
+    """
+    base = F.CTL_LINE * (1 + k)
+    last_stage = 5 if M[0][F.M_METHOD] == 1.0 else 3
+    last = load_acquire(ctl, F.X_SEQ)
+    store_release(ctl, base + F.WK_STATE, READY)
+    served = 0
+    idle = False  # the step's last stage is done: the next stage is the next step's
+    while True:
+        seq = load_acquire(ctl, F.X_SEQ)
+        if seq == last:
+            if load_acquire(ctl, F.X_CMD) == 1 or load_acquire(ctl, base + F.WK_STATE) == GONE:
+                break
+            if not spin:
+                wake = load_acquire(ctl, F.X_WAKE_NS) - margin_ns
+                if idle and wake > clock_ns():
+                    sleep_until_ns(wake)
+                    idle = False
+                else:
+                    cpu_yield()
+            continue
+        xo, dxo, stg = ctl[F.X_XO], ctl[F.X_DXO], ctl[F.X_STAGE]
+        idle = stg == last_stage
+        for j in range(wheels.shape[0]):
+            wheel(M, d, xo, dxo, wheels[j], stg)
+        served += 1
+        ctl[base + F.WK_BEATS] = served
+        store_release(ctl, base + F.WK_DONE, seq)
+        last = seq
+    return served

@@ -1,0 +1,335 @@
+"""The fixed-step loop: lifecycle, absolute deadlines, RT statistics, overrun policy.
+
+Lifecycle: configured -> armed (segments created, workers ready, compiled, memory locked,
+GC frozen) -> running -> stopped | faulted; a stopped loop may run again until it is
+closed. The steps run in one compiled call per chunk
+(``run_rt``): per step it sleeps to the absolute deadline (clock_nanosleep TIMER_ABSTIME on
+CLOCK_MONOTONIC, then an optional spin), steps the model (``exchange.pool_step``), and
+records compute time and lateness in 1 µs histograms; nothing is allocated per step.
+Deadlines advance by one period per step (``next += period``); a step that ends after the
+next deadline is an overrun, and the periods already gone are skipped and counted (as
+cyclictest does), so one stall is one late sample and the simulation then lags the wall
+clock by the missed periods (``missed_periods``). Between chunks (0.1 s by
+default) Python drains the telemetry rows and reaps lost workers.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+from simrt.core import fields as F
+from simrt.model import Model
+from simrt.runtime import rt, shm
+from simrt.runtime.exchange import pool_step
+from simrt.runtime.shm import clock_ns, load_acquire, sleep_until_ns, store_release
+from simrt.runtime.workers import LayoutCfg, Pool
+
+REASONS = {F.END_DONE: "done", F.END_STOP: "stop request", F.END_NAN: "NaN in the state",
+           F.END_OVERRUN: "consecutive overruns", F.END_LOST: "contact worker lost"}
+
+
+@njit(cache=True)
+def _wait(deadline, spin_ns):
+    """Sleep until deadline (ns), the last spin_ns by busy-waiting; returns the wake time."""
+    if spin_ns > 0:
+        t = deadline - spin_ns
+        while clock_ns() < t and sleep_until_ns(t) == 4:  # EINTR: sleep again
+            pass
+        now = clock_ns()
+        while now < deadline:
+            now = clock_ns()
+        return now
+    while sleep_until_ns(deadline) == 4:
+        pass
+    return clock_ns()
+
+
+@njit(cache=True)
+def run_rt(M, d, ctl, owner, rts, hc, hl, n, tel_idx, tel, dec):
+    """Up to n steps at the period of rts (afap when 0); returns the steps done.
+
+    hc, hl: compute-time and lateness histograms (1 µs bins); every dec steps the Data
+    entries tel_idx are copied into the next row of tel. Why it ended: rts[RT_REASON].
+    """
+    period = rts[F.RT_PERIOD_NS]
+    spin = rts[F.RT_SPIN] == 1
+    last = hc.shape[0] - 1
+    rows = 0
+    rts[F.RT_REASON] = F.END_DONE
+    i = 0
+    while i < n:
+        if load_acquire(ctl, F.X_STOP) != 0:
+            rts[F.RT_REASON] = F.END_STOP
+            break
+        if period > 0:
+            deadline = rts[F.RT_NEXT_NS]
+            store_release(ctl, F.X_WAKE_NS, deadline + period)  # idle workers sleep to it
+            t0 = _wait(deadline, rts[F.RT_SPIN_NS])
+            late = t0 - deadline
+        else:
+            t0 = clock_ns()
+            late = 0
+        status, lost = pool_step(M, d, ctl, owner, spin, rts[F.RT_TIMEOUT_NS])
+        t1 = clock_ns()
+        comp = t1 - t0
+        hc[min(comp // 1000, last)] += 1
+        hl[min(max(late, 0) // 1000, last)] += 1
+        rts[F.RT_COMPUTE_MAX_NS] = max(rts[F.RT_COMPUTE_MAX_NS], comp)
+        rts[F.RT_LATE_MAX_NS] = max(rts[F.RT_LATE_MAX_NS], late)
+        rts[F.RT_STEPS] += 1
+        rts[F.RT_STATUS] |= status
+        rts[F.RT_LOST] |= lost
+        i += 1
+        if dec > 0 and rts[F.RT_STEPS] % dec == 0 and rows < tel.shape[0]:
+            for j in range(tel_idx.shape[0]):
+                tel[rows, j] = d[tel_idx[j]]
+            rows += 1
+        if period > 0:
+            nxt = deadline + period
+            if t1 > nxt:  # overrun: skip the periods already gone (as cyclictest does)
+                rts[F.RT_OVERRUNS] += 1
+                rts[F.RT_CONSECUTIVE] += 1
+                rts[F.RT_WORST_CONSECUTIVE] = max(rts[F.RT_WORST_CONSECUTIVE],
+                                                  rts[F.RT_CONSECUTIVE])
+                while nxt < t1:
+                    nxt += period
+                    rts[F.RT_MISSED] += 1
+            else:
+                rts[F.RT_CONSECUTIVE] = 0
+            rts[F.RT_NEXT_NS] = nxt
+        if status & F.STATUS_NAN:
+            rts[F.RT_REASON] = F.END_NAN
+            break
+        lim = rts[F.RT_OVERRUN_LIMIT]
+        if lim > 0 and rts[F.RT_CONSECUTIVE] >= lim:
+            rts[F.RT_REASON] = F.END_OVERRUN
+            break
+        if lost and rts[F.RT_LOSS_STOP] == 1:
+            rts[F.RT_REASON] = F.END_LOST
+            break
+    rts[F.RT_TEL_ROWS] = rows
+    return i
+
+
+def percentiles(hist: np.ndarray, qs=(50.0, 99.0, 99.9)) -> dict:
+    """Percentiles (µs, bin upper edges) of a 1 µs histogram."""
+    total = int(hist.sum())
+    if total == 0:
+        return {f"p{q:g}": None for q in qs}
+    cum = np.cumsum(hist)
+    return {f"p{q:g}": float(np.searchsorted(cum, q / 100.0 * total) + 1) for q in qs}
+
+
+@dataclass
+class Loop:
+    """One model on one layout through its lifecycle (see the module docstring)."""
+
+    model: Model
+    d0: np.ndarray
+    layout: LayoutCfg
+    realtime: bool = True
+    state: str = "configured"
+    applied: list = field(default_factory=list)
+    events: list = field(default_factory=list)
+
+    def arm(self) -> None:
+        """Segments, workers, compiled code, memory lock, GC frozen: ready to run."""
+        if self.state != "configured":
+            raise RuntimeError(f"arm: the loop is {self.state}, not configured")
+        nw = 2 * self.model.M[2].shape[0]
+        self.data = shm.Segment.create("data", self.d0.shape[0], np.float64)
+        self.data.array[:] = self.d0
+        self.ctl = shm.Segment.create("ctl", shm.ctl_words(len(self.layout.workers)),
+                                      np.int64)
+        self.pool = Pool(self.layout, self.model.M, self.data, self.ctl, nw, self.realtime)
+        self.owner = self.pool.owner
+        dt = self.model.settings["dt"]
+        pol = self.layout.policy
+        self.rts = np.zeros(len(F.RT_FIELDS), dtype=np.int64)
+        self.rts[F.RT_PERIOD_NS] = round(dt * 1e9) if self.realtime else 0
+        self.rts[F.RT_SPIN_NS] = round(self.layout.realtime.spin_us * 1e3)
+        tmo = pol.loss_timeout_periods * dt if self.realtime else pol.afap_loss_timeout_s
+        self.rts[F.RT_TIMEOUT_NS] = round(tmo * 1e9)
+        self.rts[F.RT_SPIN] = int(self.layout.wait == "spin")
+        self.rts[F.RT_OVERRUN_LIMIT] = (pol.overrun_consecutive
+                                        if pol.overrun == "safe-stop" else 0)
+        self.rts[F.RT_LOSS_STOP] = int(pol.worker_loss == "safe-stop")
+        self.hc = np.zeros(F.RT_BINS, dtype=np.int64)
+        self.hl = np.zeros(F.RT_BINS, dtype=np.int64)
+        try:
+            self.pool.start()
+        except Exception:
+            self._release()
+            raise
+        self._warm()
+        rtc = self.layout.realtime
+        cpu = self.layout.dynamics.cpu
+        self._sched = (os.sched_getscheduler(0), os.sched_getparam(0), os.sched_getaffinity(0))
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            self.applied = rt.prepare(priority=rtc.priority if self.realtime else 0,
+                                      cpus=[cpu] if cpu is not None and self.realtime
+                                      else None,
+                                      lock=rtc.lock_memory and self.realtime, gc_freeze=True)
+        self.warnings = [str(w.message) for w in caught]
+        self.state = "armed"
+        self.events.append(("armed", ""))
+
+    def _warm(self) -> None:
+        """Load (or compile) run_rt with zero steps: the first real step pays nothing."""
+        tel = np.zeros((1, 1))
+        run_rt(self.model.M, self.data.array, self.ctl.array, self.owner, self.rts.copy(),
+               self.hc, self.hl, 0, np.zeros(1, np.int64), tel, 0)
+
+    @property
+    def d(self) -> np.ndarray:
+        """The live Data buffer (shared memory while armed)."""
+        return self.data.array
+
+    def run(self, n: int, tel_idx: np.ndarray, dec: int, on_chunk=None,
+            chunk: int = 200) -> np.ndarray:
+        """Run up to n steps in chunks; returns the telemetry rows (every dec steps).
+
+        on_chunk(loop), called between chunks, returning True stops the run.
+        """
+        if self.state not in ("armed", "stopped") or getattr(self, "data", None) is None:
+            raise RuntimeError(f"run: the loop is {self.state}, not armed")
+        self.state = "running"
+        self.events.append(("running", ""))
+        if self.rts[F.RT_PERIOD_NS] > 0:
+            self.rts[F.RT_NEXT_NS] = shm_now() + self.rts[F.RT_PERIOD_NS]
+        chunk = max(chunk, dec) // max(dec, 1) * max(dec, 1)
+        tel = np.zeros((chunk // max(dec, 1) + 1, len(tel_idx)))
+        rows = []
+        done = 0
+        while done < n:
+            k = run_rt(self.model.M, self.data.array, self.ctl.array, self.owner, self.rts,
+                       self.hc, self.hl, min(chunk, n - done), tel_idx, tel, dec)
+            done += k
+            rows.append(tel[:self.rts[F.RT_TEL_ROWS]].copy())
+            if self.rts[F.RT_LOST]:
+                for name in self.pool.reap(int(self.rts[F.RT_LOST])):
+                    self.events.append(("worker-lost", name))
+            reason = int(self.rts[F.RT_REASON])
+            if reason != F.END_DONE:
+                self.state = "stopped" if reason == F.END_STOP else "faulted"
+                self.events.append((self.state, REASONS[reason]))
+                break
+            if on_chunk is not None and on_chunk(self) is True:
+                break
+        if self.state == "running":
+            self.state = "stopped"
+            self.events.append(("stopped", "done"))
+        return np.concatenate(rows) if rows else np.zeros((0, len(tel_idx)))
+
+    def request_stop(self) -> None:
+        """Ask the running loop to stop after its current step (any thread)."""
+        self.ctl.array[F.X_STOP] = 1
+
+    def stats(self) -> dict:
+        """RT statistics: percentiles (µs), maxima, overruns, degraded mode."""
+        r = self.rts
+        lost = [self.layout.workers[k].name for k in range(len(self.layout.workers))
+                if int(r[F.RT_LOST]) & (1 << k)]
+        return {"layout": self.layout.name, "wait": self.layout.wait,
+                "mode": "realtime" if r[F.RT_PERIOD_NS] > 0 else "afap",
+                "period_us": r[F.RT_PERIOD_NS] / 1e3, "steps": int(r[F.RT_STEPS]),
+                "compute_us": {**percentiles(self.hc), "max": r[F.RT_COMPUTE_MAX_NS] / 1e3},
+                "lateness_us": {**percentiles(self.hl), "max": r[F.RT_LATE_MAX_NS] / 1e3},
+                "overruns": int(r[F.RT_OVERRUNS]), "missed_periods": int(r[F.RT_MISSED]),
+                "worst_consecutive_overruns": int(r[F.RT_WORST_CONSECUTIVE]),
+                "degraded": bool(lost), "lost_workers": lost,
+                "workers": len(self.layout.workers), "state": self.state,
+                "end": REASONS[int(r[F.RT_REASON])],
+                "host": [{"name": a.name, "ok": a.ok, "detail": a.detail}
+                         for a in self.applied],
+                "warnings": list(getattr(self, "warnings", []))}
+
+    def close(self) -> np.ndarray:
+        """Stop the workers, release the segments; returns a copy of the final Data."""
+        final = self.data.array.copy() if getattr(self, "data", None) is not None else None
+        self._release()
+        rt.thaw_gc()
+        if getattr(self, "_sched", None) is not None:  # back to how arm found the process
+            policy, param, cpus = self._sched
+            try:
+                os.sched_setscheduler(0, policy, param)
+                os.sched_setaffinity(0, cpus)
+            except OSError:
+                pass
+            self._sched = None
+        if any(a.name == "mlockall" and a.ok for a in self.applied):
+            rt.unlock_memory()
+        if self.state in ("armed", "running"):
+            self.state = "stopped"
+        return final
+
+    def _release(self) -> None:
+        if getattr(self, "pool", None) is not None:
+            self.pool.close()
+            self.pool = None
+        for name in ("data", "ctl"):
+            seg = getattr(self, name, None)
+            if seg is not None and seg.array is not None:
+                seg.close()
+            setattr(self, name, None)
+
+
+def shm_now() -> int:
+    """CLOCK_MONOTONIC in ns, as the compiled loop reads it."""
+    return rt.monotonic_ns()
+
+
+def telemetry_index(model: Model) -> tuple[np.ndarray, dict]:
+    """Data indices of the run trace (sim.Run's signals) and each signal's columns."""
+    lay = model.layout
+    bodies, ws = model.M[1], model.M[2]
+    xo = lay.blocks["state"].offset
+    st = [xo + int(bodies[int(ws[w, F.W_BODY]), F.B_STATE]) for w in range(ws.shape[0])]
+    wo, vo = lay.blocks["out_wheel"].offset, lay.blocks["out_veh"].offset
+    nwh = 2 * ws.shape[0]
+    cols = {"t": [lay.blocks["time"].offset], "s": [vo + F.VO_S], "v": [vo + F.VO_V],
+            "ws_y": [k + F.D_Y for k in st], "ws_yaw": [k + F.D_YAW for k in st],
+            "q": [wo + k * F.N_WHEEL_OUT + F.WO_Q for k in range(nwh)],
+            "y": [wo + k * F.N_WHEEL_OUT + F.WO_Y for k in range(nwh)],
+            "yq": [wo + k * F.N_WHEEL_OUT + F.WO_YQ for k in range(nwh)],
+            "cb_ay": [vo + F.VO_CB_AY]}
+    idx, where, at = [], {}, 0
+    for name, c in cols.items():
+        idx += c
+        where[name] = slice(at, at + len(c))
+        at += len(c)
+    return np.array(idx, dtype=np.int64), where
+
+
+def simulate(model: Model, d: np.ndarray, layout: LayoutCfg, duration: float,
+             realtime: bool = True, record_dt: float = 0.005, on_chunk=None):
+    """``sim.simulate`` on the runtime: (sim.Run, RT statistics, final Data, events).
+
+    The loop is armed, run for duration (s) and closed; d is left untouched.
+    """
+    from simrt.sim import Run
+
+    dt = model.settings["dt"]
+    dec = max(1, int(round(record_dt / dt)))
+    idx, where = telemetry_index(model)
+    loop = Loop(model, d, layout, realtime=realtime)
+    loop.arm()
+    try:
+        t0 = time.perf_counter()
+        tel = loop.run(int(round(duration / dt)), idx, dec, on_chunk=on_chunk)
+        wall = time.perf_counter() - t0
+        stats = loop.stats()
+    finally:
+        final = loop.close()
+    sig = {k: (tel[:, s] if k in ("ws_y", "ws_yaw", "q", "y", "yq") else tel[:, s.start])
+           for k, s in where.items()}
+    run = Run(**sig, status=int(loop.rts[F.RT_STATUS]), steps=int(loop.rts[F.RT_STEPS]),
+              wall_s=wall)
+    return run, stats, final, list(loop.events)

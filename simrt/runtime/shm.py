@@ -1,0 +1,181 @@
+"""Shared-memory segments and the atomics the exchange is built on.
+
+Segments: the Data buffer (laid out by ``simrt.layout`` from the field tables) and the
+control words (``fields.CTL_FIELDS`` header, one ``WORKER_FIELDS`` line per worker). The
+supervisor creates and unlinks them; workers attach through /dev/shm directly, so the
+resource tracker never sees (and never unlinks) a segment a worker did not create.
+
+Atomics: numba intrinsics that emit LLVM ``load atomic`` (acquire) and ``store atomic``
+(release) on an int64 array element; a spin loop on a plain load could be hoisted out of
+the loop by the compiler. The clock and yield intrinsics call libc directly (no ctypes), so
+the functions using them are cached like any other.
+"""
+
+from __future__ import annotations
+
+import mmap
+import os
+import secrets
+from multiprocessing import shared_memory
+
+import numpy as np
+from llvmlite import ir
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+from simrt.core import fields as F
+
+SHM_DIR = "/dev/shm"
+
+
+@intrinsic
+def load_acquire(typingctx, arr, idx):
+    """arr[idx] (int64 array) as an atomic load with acquire ordering."""
+    def codegen(context, builder, signature, args):
+        aryty = signature.args[0]
+        ary = context.make_array(aryty)(context, builder, args[0])
+        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, [args[1]],
+                                       wraparound=False)
+        return builder.load_atomic(ptr, "acquire", 8)
+    return types.int64(arr, idx), codegen
+
+
+@intrinsic
+def store_release(typingctx, arr, idx, val):
+    """arr[idx] = val (int64) as an atomic store with release ordering."""
+    def codegen(context, builder, signature, args):
+        aryty = signature.args[0]
+        ary = context.make_array(aryty)(context, builder, args[0])
+        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, [args[1]],
+                                       wraparound=False)
+        val = context.cast(builder, args[2], signature.args[2], types.int64)
+        builder.store_atomic(val, ptr, "release", 8)
+        return context.get_dummy_value()
+    return types.void(arr, idx, val), codegen
+
+
+def _libc(builder, name, ret, argtys):
+    fnty = ir.FunctionType(ret, argtys)
+    return cgutils.get_or_insert_function(builder.module, fnty, name)
+
+
+_I32, _I64 = ir.IntType(32), ir.IntType(64)
+_TIMESPEC = ir.LiteralStructType([_I64, _I64])
+_BILLION = 1_000_000_000
+
+
+@intrinsic
+def clock_ns(typingctx):
+    """CLOCK_MONOTONIC in ns (clock_gettime)."""
+    def codegen(context, builder, signature, args):
+        ts = cgutils.alloca_once(builder, _TIMESPEC)
+        fn = _libc(builder, "clock_gettime", _I32, [_I32, _TIMESPEC.as_pointer()])
+        builder.call(fn, [ir.Constant(_I32, 1), ts])
+        sec = builder.load(cgutils.gep_inbounds(builder, ts, 0, 0))
+        nsec = builder.load(cgutils.gep_inbounds(builder, ts, 0, 1))
+        return builder.add(builder.mul(sec, ir.Constant(_I64, _BILLION)), nsec)
+    return types.int64(), codegen
+
+
+@intrinsic
+def sleep_until_ns(typingctx, t):
+    """clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME) until t (ns); 0 or an errno."""
+    def codegen(context, builder, signature, args):
+        ts = cgutils.alloca_once(builder, _TIMESPEC)
+        big = ir.Constant(_I64, _BILLION)
+        builder.store(builder.sdiv(args[0], big), cgutils.gep_inbounds(builder, ts, 0, 0))
+        builder.store(builder.srem(args[0], big), cgutils.gep_inbounds(builder, ts, 0, 1))
+        fn = _libc(builder, "clock_nanosleep", _I32,
+                   [_I32, _I32, _TIMESPEC.as_pointer(), _TIMESPEC.as_pointer()])
+        one = ir.Constant(_I32, 1)
+        return builder.call(fn, [one, one, ts, ir.Constant(_TIMESPEC.as_pointer(), None)])
+    return types.int32(types.int64), codegen
+
+
+@intrinsic
+def cpu_yield(typingctx):
+    """sched_yield(): give the core to another runnable thread (the ``yield`` wait)."""
+    def codegen(context, builder, signature, args):
+        return builder.call(_libc(builder, "sched_yield", _I32, []), [])
+    return types.int32(), codegen
+
+
+@njit(cache=True)
+def acquire(arr, i):
+    """load_acquire callable from Python (the intrinsics are for compiled code)."""
+    return load_acquire(arr, i)
+
+
+@njit(cache=True)
+def release(arr, i, v):
+    """store_release callable from Python."""
+    store_release(arr, i, v)
+
+
+@njit(cache=True)
+def now_ns():
+    """clock_ns callable from Python."""
+    return clock_ns()
+
+
+@njit(cache=True)
+def sleep_until(t):
+    """sleep_until_ns callable from Python."""
+    return sleep_until_ns(t)
+
+
+def ctl_words(n_workers: int) -> int:
+    """Length (int64 words) of the control segment for n_workers."""
+    return F.CTL_LINE * (1 + n_workers)
+
+
+def worker_base(k: int) -> int:
+    """Index of worker k's first word in the control segment."""
+    return F.CTL_LINE * (1 + k)
+
+
+class Segment:
+    """One named shared-memory segment viewed as a numpy array.
+
+    ``Segment.create`` (the supervisor) owns and unlinks it; ``Segment.attach`` (a worker)
+    maps the file under /dev/shm without registering it with the resource tracker.
+    """
+
+    def __init__(self, name: str, array: np.ndarray, owner: bool, handle):
+        self.name, self.array, self.owner, self._handle = name, array, owner, handle
+
+    @classmethod
+    def create(cls, tag: str, count: int, dtype) -> Segment:
+        dtype = np.dtype(dtype)
+        name = f"simrt-{os.getpid()}-{tag}-{secrets.token_hex(4)}"
+        shm = shared_memory.SharedMemory(name=name, create=True,
+                                         size=max(1, count * dtype.itemsize))
+        arr = np.ndarray((count,), dtype=dtype, buffer=shm.buf)
+        arr[:] = 0
+        return cls(name, arr, True, shm)
+
+    @classmethod
+    def attach(cls, name: str, count: int, dtype) -> Segment:
+        dtype = np.dtype(dtype)
+        path = os.path.join(SHM_DIR, name)
+        fd = os.open(path, os.O_RDWR)
+        try:
+            size = os.fstat(fd).st_size
+            if size < count * dtype.itemsize:
+                raise ValueError(f"shared memory {path}: {size} bytes, the layout needs "
+                                 f"{count * dtype.itemsize}")
+            mm = mmap.mmap(fd, size)
+        finally:
+            os.close(fd)
+        return cls(name, np.ndarray((count,), dtype=dtype, buffer=mm), False, mm)
+
+    def close(self) -> None:
+        """Drop the mapping (and unlink the segment when this process created it)."""
+        self.array = None
+        try:
+            self._handle.close()
+        except BufferError:  # a view is still alive: the mapping goes with it
+            pass
+        if self.owner:
+            self._handle.unlink()

@@ -1,0 +1,197 @@
+"""Core layouts (``config/rt/*.toml``) and the pool of contact worker processes.
+
+A layout names the dynamics process's core and wheels, and per worker its core, role and
+wheels (wheel index 2 w + 0 left / 1 right, w the wheelset from the front). Wheels a
+vehicle does not have are ignored; wheels no process lists are computed by the dynamics
+process. Workers are spawned (never forked: the loop process holds locked memory and
+compiled state), attach the shared segments and serve stages until told to quit.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import signal
+import time
+import warnings
+from pathlib import Path
+from typing import Annotated, Literal
+
+import numpy as np
+from pydantic import Field, model_validator
+
+from simrt.config import ConfigError, _Strict, read_toml, validate
+from simrt.core import fields as F
+from simrt.runtime import shm
+
+
+class ProcCfg(_Strict):
+    cpu: Annotated[int, Field(ge=0)] | None = None
+    wheels: list[Annotated[int, Field(ge=0, le=63)]] = []
+
+
+class WorkerCfg(ProcCfg):
+    name: str
+    role: Literal["contact", "track"] = "contact"
+
+
+class RealtimeCfg(_Strict):
+    priority: Annotated[int, Field(ge=0, le=99)] = 80
+    worker_priority: Annotated[int, Field(ge=0, le=99)] = 79
+    spin_us: Annotated[float, Field(ge=0, le=1000)] = 0.0
+    lock_memory: bool = True
+
+
+class PolicyCfg(_Strict):
+    overrun: Literal["continue", "safe-stop"] = "continue"
+    overrun_consecutive: Annotated[int, Field(ge=1)] = 10
+    worker_loss: Literal["inline", "safe-stop"] = "inline"
+    loss_timeout_periods: Annotated[float, Field(gt=0, le=100)] = 2.0
+    afap_loss_timeout_s: Annotated[float, Field(gt=0, le=60)] = 1.0
+
+
+class LayoutCfg(_Strict):
+    name: str
+    description: str = ""
+    wait: Literal["spin", "yield"] = "yield"
+    dynamics: ProcCfg = ProcCfg()
+    workers: list[WorkerCfg] = []
+    realtime: RealtimeCfg = RealtimeCfg()
+    policy: PolicyCfg = PolicyCfg()
+
+    @model_validator(mode="after")
+    def _once(self):
+        seen: dict[int, str] = {}
+        for who, p in [("dynamics", self.dynamics)] + [(f"workers.{w.name}", w)
+                                                        for w in self.workers]:
+            for k in p.wheels:
+                if k in seen:
+                    raise ValueError(f"wheel {k} listed by both {seen[k]} and {who}")
+                seen[k] = who
+        if len(self.workers) > 62:
+            raise ValueError("at most 62 workers")
+        return self
+
+
+def load_layout(path) -> LayoutCfg:
+    """Read and validate a layout TOML (errors name the file, key and rule)."""
+    return validate(LayoutCfg, path, read_toml(path))
+
+
+def owners(layout: LayoutCfg, n_wheels: int) -> np.ndarray:
+    """owner[k]: index of the worker computing wheel k, -1 for the dynamics process."""
+    own = np.full(n_wheels, -1, dtype=np.int64)
+    for j, w in enumerate(layout.workers):
+        for k in w.wheels:
+            if k < n_wheels:
+                own[k] = j
+    return own
+
+
+def cpus(layout: LayoutCfg) -> list[int]:
+    """Every core the layout names."""
+    out = [layout.dynamics.cpu] + [w.cpu for w in layout.workers]
+    return sorted({c for c in out if c is not None})
+
+
+WAKE_MARGIN_NS = 30_000  # an idle worker wakes this long before the next deadline
+
+
+def _worker_main(k, M, data_name, n_data, ctl_name, n_ctl, wheels, spin, cpu, priority):
+    """Entry of a spawned worker: pin, attach, serve until quit (runs in the child)."""
+    from simrt.runtime import rt
+    from simrt.runtime.exchange import serve
+
+    with warnings.catch_warnings():  # the supervisor reports the host's limits once
+        warnings.simplefilter("ignore")
+        if cpu is not None:
+            rt.set_affinity([cpu])
+        rt.set_fifo(priority)
+    data = shm.Segment.attach(data_name, n_data, np.float64)
+    ctl = shm.Segment.attach(ctl_name, n_ctl, np.int64)
+    ctl.array[shm.worker_base(k) + F.WK_PID] = os.getpid()
+    serve(M, data.array, ctl.array, k, np.asarray(wheels, dtype=np.int64), spin,
+          WAKE_MARGIN_NS)
+
+
+class Pool:
+    """The worker processes of a layout, serving the Data segment through the control one.
+
+    ``start`` spawns them and waits until every worker is ready (compiled and attached).
+    """
+
+    def __init__(self, layout: LayoutCfg, M: tuple, data: shm.Segment, ctl: shm.Segment,
+                 n_wheels: int, realtime: bool = True):
+        self.layout, self.M, self.data, self.ctl = layout, M, data, ctl
+        self.realtime = realtime  # afap runs leave the workers' scheduling alone
+        self.owner = owners(layout, n_wheels)
+        self.procs: list[mp.Process] = []
+        self.lost: set[int] = set()
+
+    @property
+    def spin(self) -> bool:
+        return self.layout.wait == "spin"
+
+    def start(self, timeout_s: float = 120.0) -> None:
+        ctx = mp.get_context("spawn")
+        c = self.ctl.array
+        c[F.X_N_WORKERS] = len(self.layout.workers)
+        for k, w in enumerate(self.layout.workers):
+            wheels = [x for x in w.wheels if x < self.owner.shape[0]]
+            p = ctx.Process(target=_worker_main, name=f"simrt-{w.name}", daemon=True,
+                            args=(k, self.M, self.data.name, self.data.array.shape[0],
+                                  self.ctl.name, c.shape[0], wheels, self.spin,
+                                  w.cpu if self.realtime else None,
+                                  self.layout.realtime.worker_priority if self.realtime else 0))
+            p.start()
+            self.procs.append(p)
+        t_end = time.monotonic() + timeout_s
+        for k, p in enumerate(self.procs):
+            while c[shm.worker_base(k) + F.WK_STATE] != 1:
+                if not p.is_alive():
+                    self.close()
+                    raise RuntimeError(f"contact worker {self.layout.workers[k].name} exited "
+                                       f"with code {p.exitcode} before it was ready")
+                if time.monotonic() > t_end:
+                    self.close()
+                    raise RuntimeError(f"contact worker {self.layout.workers[k].name} not "
+                                       f"ready after {timeout_s:g} s")
+                time.sleep(0.01)
+
+    def pids(self) -> list[int]:
+        return [p.pid for p in self.procs]
+
+    def reap(self, lost_mask: int) -> list[str]:
+        """Kill the workers of a lost mask (evicted by the step); their names."""
+        names = []
+        for k, p in enumerate(self.procs):
+            if lost_mask & (1 << k) and k not in self.lost:
+                self.lost.add(k)
+                names.append(self.layout.workers[k].name)
+                if p.is_alive():  # joined in close(): no wait inside a run
+                    os.kill(p.pid, signal.SIGKILL)
+        return names
+
+    def close(self) -> None:
+        """Tell the workers to quit, wait for them (kill what does not exit)."""
+        if self.ctl.array is not None:
+            self.ctl.array[F.X_CMD] = 1
+        for p in self.procs:
+            p.join(5)
+            if p.is_alive():
+                p.kill()
+                p.join(5)
+        self.procs = []
+
+
+def layout_path(name_or_path: str) -> Path:
+    """A layout by file path or by name in config/rt/."""
+    from simrt.config import ROOT
+
+    p = Path(name_or_path)
+    if p.exists():
+        return p
+    q = ROOT / "config" / "rt" / f"{name_or_path}.toml"
+    if q.exists():
+        return q
+    raise ConfigError(f"{name_or_path}: layout not found (a file, or a name in config/rt/)")

@@ -1,0 +1,83 @@
+"""The loop: lifecycle, pacing (tolerant: this host is shared), statistics, policies."""
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from simrt.core import fields as F
+from simrt.runtime import loop as L
+from simrt.sim import simulate
+from tests.runtime.conftest import layout
+
+
+def test_percentiles_of_a_histogram():
+    h = np.zeros(100, np.int64)
+    h[9] = 90  # 90 steps in 9-10 us
+    h[49] = 9
+    h[99] = 1
+    p = L.percentiles(h)
+    assert p == {"p50": 10.0, "p99": 50.0, "p99.9": 100.0}
+    assert L.percentiles(np.zeros(5, np.int64))["p50"] is None
+
+
+def test_lifecycle_and_realtime_pacing(single):
+    model, d0 = single
+    loop = L.Loop(model, d0, layout("inline"), realtime=True)
+    with pytest.raises(RuntimeError, match="not armed"):
+        loop.run(1, np.zeros(1, np.int64), 0)
+    loop.arm()
+    assert loop.state == "armed"
+    n = 400  # 0.2 s at dt 5e-4
+    t0 = time.perf_counter()
+    loop.run(n, np.zeros(1, np.int64), 0)
+    wall = time.perf_counter() - t0
+    st = loop.stats()
+    loop.close()
+    assert loop.state == "stopped"
+    assert [e[0] for e in loop.events] == ["armed", "running", "stopped"]
+    assert st["steps"] == n and st["mode"] == "realtime" and st["period_us"] == 500.0
+    assert wall >= 0.95 * n * 5e-4  # paced, never ahead of the clock
+    c, la = st["compute_us"], st["lateness_us"]
+    assert 0 < c["p50"] <= c["p99"] <= c["p99.9"] and c["max"] > 0
+    assert la["p50"] <= la["p99"] <= la["p99.9"]
+    assert {a["name"] for a in st["host"]} == {"affinity", "mlockall", "gc_freeze",
+                                              "sched_fifo"}
+    with pytest.raises(RuntimeError, match="arm: the loop is stopped"):
+        loop.arm()
+
+
+def test_overruns_counted_and_safe_stop(single):
+    model, d0 = single
+    pol = layout("inline").policy.model_copy(update={"overrun": "safe-stop",
+                                                     "overrun_consecutive": 3})
+    loop = L.Loop(model, d0, layout("inline", policy=pol), realtime=True)
+    loop.arm()
+    loop.rts[F.RT_PERIOD_NS] = 1000  # 1 us: no step fits
+    loop.run(100, np.zeros(1, np.int64), 0)
+    st = loop.stats()
+    loop.close()
+    assert loop.state == "faulted" and st["end"] == "consecutive overruns"
+    assert st["steps"] == 3 and st["overruns"] == 3
+
+
+def test_stop_request_from_another_thread(single):
+    model, d0 = single
+    loop = L.Loop(model, d0, layout("inline"), realtime=True)
+    loop.arm()
+    threading.Timer(0.1, loop.request_stop).start()
+    loop.run(20000, np.zeros(1, np.int64), 0)  # 10 s unless stopped
+    st = loop.stats()
+    loop.close()
+    assert loop.state == "stopped" and st["end"] == "stop request"
+    assert 0 < st["steps"] < 20000
+
+
+def test_runtime_trace_equals_the_offline_one(single):
+    model, d0 = single
+    r_off = simulate(model, d0.copy(), 0.1)
+    r_rt, st, final, events = L.simulate(model, d0, layout("inline"), 0.1, realtime=False)
+    assert st["mode"] == "afap" and r_rt.steps == r_off.steps
+    for k in ("t", "s", "v", "ws_y", "q", "y", "yq", "cb_ay"):
+        assert np.array_equal(getattr(r_rt, k), getattr(r_off, k)), k

@@ -1,0 +1,102 @@
+"""Layouts and the contact pool: same bits whatever the layout, worker loss handled."""
+
+import os
+import signal
+
+import numpy as np
+import pytest
+
+from simrt.config import ConfigError
+from simrt.core import fields as F
+from simrt.core.step import run as run_steps
+from simrt.runtime.loop import Loop
+from simrt.runtime.workers import cpus, load_layout, owners
+from tests.runtime.conftest import LAYOUTS, layout
+
+NO_TEL = np.zeros(1, np.int64)
+
+
+def test_shipped_layouts_load():
+    two = load_layout(LAYOUTS / "two-core.toml")
+    assert owners(two, 8).tolist() == [-1, -1, -1, -1, 0, 0, 0, 0]
+    assert owners(two, 2).tolist() == [-1, -1]  # wheels a vehicle lacks are ignored
+    eight = load_layout(LAYOUTS / "rtcontact-8core.toml")
+    assert len(eight.workers) == 7 and eight.workers[0].role == "track"
+    assert owners(eight, 8).tolist() == [-1, 0, 1, 2, 3, 4, 5, 6]
+    assert cpus(eight) == list(range(2, 10))
+    assert load_layout(LAYOUTS / "inline.toml").workers == []
+
+
+def test_bad_layouts_name_file_key_and_rule(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text('name = "x"\n[dynamics]\nwheels = [0]\n[[workers]]\nname = "a"\nwheels = [0]\n')
+    with pytest.raises(ConfigError, match=r"bad\.toml.*wheel 0 listed by both dynamics"):
+        load_layout(p)
+    p.write_text('name = "x"\nwait = "sleepy"\n')
+    with pytest.raises(ConfigError, match=r"bad\.toml.*wait"):
+        load_layout(p)
+    p.write_text('name = "x"\n[realtime]\npriority = 120\n')
+    with pytest.raises(ConfigError, match=r"bad\.toml.*realtime\.priority"):
+        load_layout(p)
+
+
+def _reference(model_d, n):
+    model, d0 = model_d
+    d = d0.copy()
+    run_steps(model.M, d, n)
+    return model.sha256(d)
+
+
+def _run(model_d, lay, n, on_chunk=None):
+    model, d0 = model_d
+    loop = Loop(model, d0, lay, realtime=False)
+    loop.arm()
+    try:
+        loop.run(n, NO_TEL, 0, on_chunk=on_chunk, chunk=10)
+        stats = loop.stats()
+    finally:
+        final = loop.close()
+    return model.sha256(final), stats, loop
+
+
+@pytest.mark.parametrize("name", ["inline", "two-core", "rtcontact-8core"])
+def test_every_layout_gives_the_inline_bits(wagon, name):
+    """Same state_sha256 as core.step.run, the 8-core layout oversubscribed on 2 cores."""
+    n = 30
+    sha, stats, loop = _run(wagon, layout(name, wait="yield"), n)
+    assert sha == _reference(wagon, n)
+    assert stats["steps"] == n and not stats["degraded"] and loop.state == "stopped"
+
+
+def test_killed_worker_is_lost_its_wheels_go_inline_same_bits(wagon):
+    lay = layout("two-core", policy=layout("two-core").policy.model_copy(
+        update={"afap_loss_timeout_s": 0.2}))
+    killed = []
+
+    def kill(loop):
+        if not killed and loop.rts[F.RT_STEPS] >= 10:
+            pid = loop.pool.pids()[0]
+            os.kill(pid, signal.SIGKILL)
+            killed.append(pid)
+
+    n = 40
+    sha, stats, loop = _run(wagon, lay, n, on_chunk=kill)
+    assert killed
+    assert stats["degraded"] and stats["lost_workers"] == ["contact-1"]
+    assert ("worker-lost", "contact-1") in loop.events
+    assert stats["steps"] == n
+    assert sha == _reference(wagon, n)  # the inline wheels compute the same bits
+
+
+def test_worker_loss_can_safe_stop(wagon):
+    pol = layout("two-core").policy.model_copy(update={"afap_loss_timeout_s": 0.2,
+                                                       "worker_loss": "safe-stop"})
+    lay = layout("two-core", policy=pol)
+
+    def kill(loop):
+        if loop.rts[F.RT_STEPS] == 10:
+            os.kill(loop.pool.pids()[0], signal.SIGKILL)
+
+    sha, stats, loop = _run(wagon, lay, 40, on_chunk=kill)
+    assert loop.state == "faulted" and stats["end"] == "contact worker lost"
+    assert stats["steps"] == 11  # the step during which it was lost is the last
