@@ -175,15 +175,11 @@ def cmd_run(a) -> int:
     from simrt import sim
     from simrt.core import fields as F
 
-    model, d = sim.from_files(a.vehicle, a.track, a.speed_kmh / 3.6, dt=a.dt,
-                              method=a.method, contact=a.contact, law=a.law, mu=a.mu,
-                              speed_mode=a.speed_mode, contact_stages=a.contact_stages)
-    if a.disturb_mm:
-        from simrt.model import disturb
-
-        disturb(model, d, a.disturb_mm * 1e-3)
-    if a.brake_bar:
-        model.layout.view(d, "in_global")[0, F.GI_BRAKE_DEMAND] = a.brake_bar * 1e5
+    params = {"vehicle": str(a.vehicle), "track": str(a.track), "speed_m_s": a.speed_kmh / 3.6,
+              "dt": a.dt, "method": a.method, "contact": a.contact, "law": a.law, "mu": a.mu,
+              "speed_mode": a.speed_mode, "contact_stages": a.contact_stages,
+              "disturb_mm": a.disturb_mm, "brake_bar": a.brake_bar}
+    model, d = sim.from_run(params)
     left = sim.time_to_end(model, d)
     duration = a.duration if a.duration is not None else min(20.0, left)
     if duration > left:
@@ -191,14 +187,16 @@ def cmd_run(a) -> int:
               f"running {left:.1f} s of the {duration:g} s asked", file=sys.stderr)
         duration = left
     rts = None
-    if a.mode == "realtime" or a.layout:
+    if a.mode == "realtime" or a.layout or a.record:
         from simrt.runtime import loop
         from simrt.runtime.workers import layout_path, load_layout
 
         lay = load_layout(layout_path(a.layout or "inline"))
         if a.wait:
             lay = lay.model_copy(update={"wait": a.wait})
-        r, rts, d, _ = loop.simulate(model, d, lay, duration, realtime=a.mode == "realtime")
+        files = {"vehicle.toml": a.vehicle, "track.toml": a.track}
+        r, rts, d, _ = loop.simulate(model, d, lay, duration, realtime=a.mode == "realtime",
+                                     record=a.record, meta=params, files=files)
     else:
         r = sim.simulate(model, d, duration)
     summ = sim.summary(model, d, r)
@@ -257,6 +255,30 @@ def cmd_record(a) -> int:
     return 0 if rep["ok"] else 1
 
 
+def cmd_replay(a) -> int:
+    from simrt.record.replay import render, replay
+
+    rep = replay(a.file)
+    if a.json:
+        _dump(rep)
+    else:
+        print(render(rep))
+    return 0 if rep["ok"] or not a.verify else 1
+
+
+def cmd_compare(a) -> int:
+    from simrt.record.compare import compare, plot, render
+
+    rep = compare(a.a, a.b, topic=a.topic, tol=a.tol)
+    if a.plot:
+        plot(rep, a.plot)
+    if a.json:
+        _dump(rep)
+    else:
+        print(render(rep))
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="simrt", description=__doc__)
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -275,6 +297,7 @@ def parser() -> argparse.ArgumentParser:
                    help="as fast as possible, or paced at dt on the real-time loop")
     r.add_argument("--layout", help="core layout (config/rt/NAME.toml or a file): runs on "
                                     "the runtime's loop and contact workers")
+    r.add_argument("--record", help="MCAP file: the run recorded (replay with simrt replay)")
     r.add_argument("--wait", choices=["spin", "yield"],
                    help="override the layout's wait policy (yield when oversubscribed)")
     r.add_argument("--contact", choices=["table", "online"], default="table")
@@ -305,6 +328,24 @@ def parser() -> argparse.ArgumentParser:
     rck.add_argument("file")
     rck.add_argument("--json", action="store_true")
     rck.set_defaults(fn=cmd_record)
+
+    rp = sub.add_parser("replay", help="re-run a recording from its parameters and inputs")
+    rp.add_argument("file")
+    rp.add_argument("--verify", action="store_true",
+                    help="exit 1 unless every recorded value is bit-identical")
+    rp.add_argument("--json", action="store_true")
+    rp.set_defaults(fn=cmd_replay)
+
+    cp = sub.add_parser("compare", help="two recordings: when they diverge, per-signal "
+                                        "statistics side by side (mean, std, max, 99.85 %)")
+    cp.add_argument("a")
+    cp.add_argument("b")
+    cp.add_argument("--topic", default="/simrt/state")
+    cp.add_argument("--tol", type=float, default=1e-9,
+                    help="divergence: |b - a| > tol x (the signal's RMS in run A)")
+    cp.add_argument("--json", action="store_true")
+    cp.add_argument("--plot", help="PNG with the signals of both runs overlaid")
+    cp.set_defaults(fn=cmd_compare)
 
     c = sub.add_parser("conicity", help="equivalent conicity (EN 15302 integration method)")
     c.add_argument("--delta-r", help="CSV with columns y_mm,delta_r_mm (EN 15302 signs)")

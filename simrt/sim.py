@@ -58,6 +58,35 @@ def from_files(vehicle_path, track_path, speed: float, dt: float = 5e-4, method:
                  speed=speed, speed_mode=speed_mode, contact_stages=contact_stages)
 
 
+RUN_KEYS = ("vehicle", "track", "speed_m_s", "dt", "method", "contact", "law", "mu",
+            "speed_mode", "contact_stages", "disturb_mm", "brake_bar")
+
+
+def from_run(p: dict) -> tuple[Model, np.ndarray]:
+    """Model and initial Data from a run's parameters (RUN_KEYS; values may be strings, as
+    a recording's metadata keeps them): the CLI's runs and ``simrt replay`` both build here.
+    """
+    def num(k):
+        v = p.get(k)
+        return None if v in (None, "None", "") else float(v)
+
+    def txt(k, default=None):
+        v = p.get(k)
+        return default if v in (None, "None", "") else str(v)
+
+    model, d = from_files(p["vehicle"], p["track"], num("speed_m_s"), dt=num("dt"),
+                          method=txt("method", "rk4"), contact=txt("contact", "table"),
+                          law=txt("law"), mu=num("mu"), speed_mode=txt("speed_mode", "state"),
+                          contact_stages=txt("contact_stages", "every"))
+    if num("disturb_mm"):
+        from simrt.model import disturb
+
+        disturb(model, d, num("disturb_mm") * 1e-3)
+    if num("brake_bar"):
+        model.layout.view(d, "in_global")[0, F.GI_BRAKE_DEMAND] = num("brake_bar") * 1e5
+    return model, d
+
+
 def time_to_end(model: Model, d: np.ndarray, margin_m: float = 5.0) -> float:
     """Seconds (at the current speed) until the leading wheelset is margin_m before the track
     end; inf at standstill."""

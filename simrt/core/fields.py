@@ -299,11 +299,12 @@ RT_FIELDS = (
     ("lost", "-", "mask of the workers lost so far"),
     ("status", "-", "OR of the steps' status flags"),
     ("reason", "-", "why the last call ended: 0 done, 1 stop request, 2 NaN, "
-                    "3 overruns, 4 worker lost"),
+                    "3 overruns, 4 worker lost, 5 inputs ring full"),
     ("tel_rows", "-", "telemetry rows written by the last call"),
+    ("input_busy", "-", "steps that kept the previous inputs: no consistent copy in time"),
 )
 RT_BINS = 20000  # histogram bins of 1 us (the last one collects everything beyond)
-END_DONE, END_STOP, END_NAN, END_OVERRUN, END_LOST = 0, 1, 2, 3, 4
+END_DONE, END_STOP, END_NAN, END_OVERRUN, END_LOST, END_INPUT_LOST = 0, 1, 2, 3, 4, 5
 
 def _generate(prefix, table):
     for i, (name, _unit, _doc) in enumerate(table):

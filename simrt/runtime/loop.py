@@ -27,11 +27,22 @@ from simrt.core import fields as F
 from simrt.model import Model
 from simrt.runtime import rt, shm
 from simrt.runtime.exchange import pool_step
-from simrt.runtime.shm import clock_ns, load_acquire, sleep_until_ns, store_release
+from simrt.runtime.ring import push
+from simrt.runtime.shm import (
+    clock_ns,
+    fence,
+    load_acquire,
+    seq_read,
+    seq_write,
+    sleep_until_ns,
+    store_release,
+)
 from simrt.runtime.workers import LayoutCfg, Pool
 
+IO_IN, IO_OUT = 0, F.CTL_LINE  # seqlock words of the inputs and outputs snapshots
 REASONS = {F.END_DONE: "done", F.END_STOP: "stop request", F.END_NAN: "NaN in the state",
-           F.END_OVERRUN: "consecutive overruns", F.END_LOST: "contact worker lost"}
+           F.END_OVERRUN: "consecutive overruns", F.END_LOST: "contact worker lost",
+           F.END_INPUT_LOST: "inputs ring full (an input would be lost)"}
 
 
 @njit(cache=True)
@@ -51,11 +62,67 @@ def _wait(deadline, spin_ns):
 
 
 @njit(cache=True)
-def run_rt(M, d, ctl, owner, rts, hc, hl, n, tel_idx, tel, dec):
+def _inputs(d, io, iolock, iomap, rts, rec, ir_c, ir_b, row):
+    """Read the inputs snapshot (seqlock) into d's input blocks; keep the last if busy.
+
+    When recording, every input that changed goes to the inputs ring with the step from
+    whose start it holds; False when the ring could not take it (a fault).
+    """
+    n_in, at = iomap[0], iomap[1]
+    if n_in == 0:
+        return True
+    if not seq_read(iolock, 0, io[0:n_in], io[n_in:2 * n_in], 16):
+        rts[F.RT_INPUT_BUSY] += 1
+        return True
+    ok = True
+    for k in range(n_in):
+        v = io[n_in + k]
+        if rec and v != d[at + k]:
+            row[0], row[1], row[2] = d[1], k, v
+            ok &= push(ir_c, ir_b, row)
+        d[at + k] = v
+    return ok
+
+
+@njit(cache=True)
+def _outputs(d, io, iolock, iomap):
+    """Publish time, step and the output blocks as one seqlock-consistent snapshot."""
+    n_in, at, n_out = iomap[0], iomap[2], iomap[3]
+    o = 2 * n_in
+    s = iolock[IO_OUT]
+    store_release(iolock, IO_OUT, s + 1)
+    fence()
+    io[o] = d[0]  # time, then the step counter (the layout's first two words)
+    io[o + 1] = d[1]
+    for k in range(n_out):
+        io[o + 2 + k] = d[at + k]
+    store_release(iolock, IO_OUT, s + 2)
+
+
+@njit(cache=True)
+def _record(d, rts, dec, tel_idx, rec, tr_c, tr_b, trow, kr_c, kr_b):
+    """Push the step's telemetry row and keyframe when the step counter (d[1]) is a
+    multiple of dec, of rec[1]."""
+    if dec > 0 and int(d[1]) % dec == 0:
+        trow[0], trow[1] = d[1], d[0]
+        for j in range(tel_idx.shape[0]):
+            trow[2 + j] = d[tel_idx[j]]
+        push(tr_c, tr_b, trow)
+    if rec[1] > 0 and int(d[1]) % rec[1] == 0:
+        push(kr_c, kr_b, d)
+
+
+@njit(cache=True)
+def run_rt(M, d, ctl, owner, rts, hc, hl, n, tel_idx, tel, dec, io, iolock, iomap, rec,
+           tr_c, tr_b, trow, ir_c, ir_b, irow, kr_c, kr_b):
     """Up to n steps at the period of rts (afap when 0); returns the steps done.
 
-    hc, hl: compute-time and lateness histograms (1 µs bins); every dec steps the Data
-    entries tel_idx are copied into the next row of tel. Why it ended: rts[RT_REASON].
+    Each period: read the inputs snapshot, step, publish the outputs snapshot (both under
+    seqlocks in io, see ``Loop``). hc, hl: compute-time and lateness histograms (1 µs
+    bins); every dec steps the Data entries tel_idx are copied into the next row of tel.
+    rec[0] = 1 records: telemetry, changed inputs and keyframes (every rec[1] steps) into
+    the rings (tr_, ir_, kr_ control and body arrays; trow, irow their scratch rows).
+    Why it ended: rts[RT_REASON].
     """
     period = rts[F.RT_PERIOD_NS]
     spin = rts[F.RT_SPIN] == 1
@@ -75,7 +142,11 @@ def run_rt(M, d, ctl, owner, rts, hc, hl, n, tel_idx, tel, dec):
         else:
             t0 = clock_ns()
             late = 0
+        in_ok = _inputs(d, io, iolock, iomap, rts, rec[0] == 1, ir_c, ir_b, irow)
         status, lost = pool_step(M, d, ctl, owner, spin, rts[F.RT_TIMEOUT_NS])
+        _outputs(d, io, iolock, iomap)
+        if rec[0] == 1:
+            _record(d, rts, dec, tel_idx, rec, tr_c, tr_b, trow, kr_c, kr_b)
         t1 = clock_ns()
         comp = t1 - t0
         hc[min(comp // 1000, last)] += 1
@@ -105,6 +176,9 @@ def run_rt(M, d, ctl, owner, rts, hc, hl, n, tel_idx, tel, dec):
             rts[F.RT_NEXT_NS] = nxt
         if status & F.STATUS_NAN:
             rts[F.RT_REASON] = F.END_NAN
+            break
+        if not in_ok:
+            rts[F.RT_REASON] = F.END_INPUT_LOST
             break
         lim = rts[F.RT_OVERRUN_LIMIT]
         if lim > 0 and rts[F.RT_CONSECUTIVE] >= lim:
@@ -137,6 +211,26 @@ class Loop:
     state: str = "configured"
     applied: list = field(default_factory=list)
     events: list = field(default_factory=list)
+    session: object = None  # a simrt.record.session.Session when the run is recorded
+    tel_dec: int = 0  # telemetry decimation of the recording (steps)
+
+    def _event(self, kind: str, detail: str = "") -> None:
+        self.events.append((kind, detail))
+        if self.session is not None:
+            d = self.data.array if getattr(self, "data", None) is not None else self.d0
+            self.session.event(int(d[1]), float(d[0]), kind, detail)
+
+    def _rec_args(self) -> tuple:
+        """The ring arguments of run_rt (stand-ins when nothing is recorded)."""
+        from simrt.record.session import zeros_ring
+
+        s = self.session
+        if s is None:
+            c, b = zeros_ring()
+            return (np.zeros(2, np.int64), c, b, np.zeros(1), c, b, np.zeros(3), c, b)
+        rec = np.array([1, s.keyframe_every], dtype=np.int64)
+        return (rec, s.tel.ctl, s.tel.body, np.zeros(s.tel.body.shape[1]), s.inp.ctl,
+                s.inp.body, np.zeros(3), s.key.ctl, s.key.body)
 
     def arm(self) -> None:
         """Segments, workers, compiled code, memory lock, GC frozen: ready to run."""
@@ -147,6 +241,14 @@ class Loop:
         self.data.array[:] = self.d0
         self.ctl = shm.Segment.create("ctl", shm.ctl_words(len(self.layout.workers)),
                                       np.int64)
+        lay = self.model.layout.blocks
+        a_in, a_out = lay["in_axle"], lay["out_wheel"]
+        n_in = lay["in_axle"].size + lay["in_global"].size
+        n_out = lay["patches"].offset - a_out.offset  # out_wheel, out_axle, out_veh
+        self.iomap = np.array([n_in, a_in.offset, a_out.offset, n_out], dtype=np.int64)
+        self.io = shm.Segment.create("io", 2 * n_in + 2 + n_out, np.float64)
+        self.io.array[:n_in] = self.d0[a_in.offset:a_in.offset + n_in]
+        self.iolock = shm.Segment.create("iolock", 2 * F.CTL_LINE, np.int64)
         self.pool = Pool(self.layout, self.model.M, self.data, self.ctl, nw, self.realtime)
         self.owner = self.pool.owner
         dt = self.model.settings["dt"]
@@ -179,13 +281,16 @@ class Loop:
                                       lock=rtc.lock_memory and self.realtime, gc_freeze=True)
         self.warnings = [str(w.message) for w in caught]
         self.state = "armed"
-        self.events.append(("armed", ""))
+        if self.session is not None:
+            self.session.key.push(self.data.array)  # the initial keyframe
+        self._event("armed")
 
     def _warm(self) -> None:
         """Load (or compile) run_rt with zero steps: the first real step pays nothing."""
         tel = np.zeros((1, 1))
         run_rt(self.model.M, self.data.array, self.ctl.array, self.owner, self.rts.copy(),
-               self.hc, self.hl, 0, np.zeros(1, np.int64), tel, 0)
+               self.hc, self.hl, 0, np.zeros(1, np.int64), tel, 0, self.io.array,
+               self.iolock.array, self.iomap, *self._rec_args())
 
     @property
     def d(self) -> np.ndarray:
@@ -201,7 +306,10 @@ class Loop:
         if self.state not in ("armed", "stopped") or getattr(self, "data", None) is None:
             raise RuntimeError(f"run: the loop is {self.state}, not armed")
         self.state = "running"
-        self.events.append(("running", ""))
+        self._event("running")
+        rec = self._rec_args()
+        if self.session is not None and dec != self.tel_dec:
+            raise ValueError(f"run: dec {dec} differs from the recording's {self.tel_dec}")
         if self.rts[F.RT_PERIOD_NS] > 0:
             self.rts[F.RT_NEXT_NS] = shm_now() + self.rts[F.RT_PERIOD_NS]
         chunk = max(chunk, dec) // max(dec, 1) * max(dec, 1)
@@ -210,23 +318,47 @@ class Loop:
         done = 0
         while done < n:
             k = run_rt(self.model.M, self.data.array, self.ctl.array, self.owner, self.rts,
-                       self.hc, self.hl, min(chunk, n - done), tel_idx, tel, dec)
+                       self.hc, self.hl, min(chunk, n - done), tel_idx, tel, dec,
+                       self.io.array, self.iolock.array, self.iomap, *rec)
             done += k
             rows.append(tel[:self.rts[F.RT_TEL_ROWS]].copy())
             if self.rts[F.RT_LOST]:
                 for name in self.pool.reap(int(self.rts[F.RT_LOST])):
-                    self.events.append(("worker-lost", name))
+                    self._event("worker-lost", name)
             reason = int(self.rts[F.RT_REASON])
             if reason != F.END_DONE:
                 self.state = "stopped" if reason == F.END_STOP else "faulted"
-                self.events.append((self.state, REASONS[reason]))
+                self._event(self.state, REASONS[reason])
                 break
             if on_chunk is not None and on_chunk(self) is True:
                 break
         if self.state == "running":
             self.state = "stopped"
-            self.events.append(("stopped", "done"))
+            self._event("stopped", "done")
         return np.concatenate(rows) if rows else np.zeros((0, len(tel_idx)))
+
+    def set_input(self, block: str, row: int, field: int, value: float) -> None:
+        """Set one input (e.g. ``("in_global", 0, F.GI_BRAKE_DEMAND)``) for the next step.
+
+        Inputs reach the loop only through the inputs snapshot (one writer: this process
+        or a bridge); a write to the live Data's input blocks would be overwritten.
+        """
+        b = self.model.layout.blocks[block]
+        n_in = int(self.iomap[0])
+        at = b.offset - int(self.iomap[1]) + row * len(b.fields) + field
+        new = self.io.array[:n_in].copy()
+        new[at] = value
+        seq_write(self.iolock.array, IO_IN, self.io.array[:n_in], new)
+
+    def outputs(self) -> tuple[float, int, np.ndarray]:
+        """(time s, step, output blocks) from the last published snapshot."""
+        n_in, n_out = int(self.iomap[0]), int(self.iomap[3])
+        o = 2 * n_in
+        buf = np.empty(2 + n_out)
+        if not seq_read(self.iolock.array, IO_OUT, self.io.array[o:o + 2 + n_out], buf,
+                        1_000_000):
+            raise RuntimeError("outputs: no consistent snapshot (writer stuck mid-write)")
+        return float(buf[0]), int(buf[1]), buf[2:]
 
     def request_stop(self) -> None:
         """Ask the running loop to stop after its current step (any thread)."""
@@ -243,6 +375,7 @@ class Loop:
                 "compute_us": {**percentiles(self.hc), "max": r[F.RT_COMPUTE_MAX_NS] / 1e3},
                 "lateness_us": {**percentiles(self.hl), "max": r[F.RT_LATE_MAX_NS] / 1e3},
                 "overruns": int(r[F.RT_OVERRUNS]), "missed_periods": int(r[F.RT_MISSED]),
+                "input_busy": int(r[F.RT_INPUT_BUSY]),
                 "worst_consecutive_overruns": int(r[F.RT_WORST_CONSECUTIVE]),
                 "degraded": bool(lost), "lost_workers": lost,
                 "workers": len(self.layout.workers), "state": self.state,
@@ -252,8 +385,13 @@ class Loop:
                 "warnings": list(getattr(self, "warnings", []))}
 
     def close(self) -> np.ndarray:
-        """Stop the workers, release the segments; returns a copy of the final Data."""
+        """Stop the workers, release the segments; returns a copy of the final Data.
+
+        A recorded run gets its final keyframe here (the session itself is closed by its
+        owner, after the last events)."""
         final = self.data.array.copy() if getattr(self, "data", None) is not None else None
+        if self.session is not None and final is not None:
+            self.session.key.push(final)
         self._release()
         rt.thaw_gc()
         if getattr(self, "_sched", None) is not None:  # back to how arm found the process
@@ -274,7 +412,7 @@ class Loop:
         if getattr(self, "pool", None) is not None:
             self.pool.close()
             self.pool = None
-        for name in ("data", "ctl"):
+        for name in ("data", "ctl", "io", "iolock"):
             seg = getattr(self, name, None)
             if seg is not None and seg.array is not None:
                 seg.close()
@@ -308,19 +446,45 @@ def telemetry_index(model: Model) -> tuple[np.ndarray, dict]:
     return np.array(idx, dtype=np.int64), where
 
 
+def telemetry_names(where: dict) -> list[str]:
+    """Names of the trace columns (``ws_y[0]``, ``q[3]``, ...)."""
+    out = []
+    for name, sl in where.items():
+        n = sl.stop - sl.start
+        out += [name] if n == 1 else [f"{name}[{k}]" for k in range(n)]
+    return out
+
+
 def simulate(model: Model, d: np.ndarray, layout: LayoutCfg, duration: float,
-             realtime: bool = True, record_dt: float = 0.005, on_chunk=None):
+             realtime: bool = True, record_dt: float = 0.005, on_chunk=None,
+             record: str | None = None, meta: dict | None = None, files: dict | None = None,
+             keyframe_s: float = 1.0):
     """``sim.simulate`` on the runtime: (sim.Run, RT statistics, final Data, events).
 
-    The loop is armed, run for duration (s) and closed; d is left untouched.
+    The loop is armed, run for duration (s) and closed; d is left untouched. record: an
+    MCAP path; meta (how to rebuild the model) and files (name -> path, attached) go in.
     """
     from simrt.sim import Run
 
     dt = model.settings["dt"]
     dec = max(1, int(round(record_dt / dt)))
     idx, where = telemetry_index(model)
-    loop = Loop(model, d, layout, realtime=realtime)
-    loop.arm()
+    session = None
+    if record is not None:
+        from simrt.record.session import Session, input_names
+
+        session = Session(record, d.shape[0], telemetry_names(where), input_names(model),
+                          {**(meta or {}), "dt": dt, "record_dt": record_dt,
+                           "layout": layout.name, "realtime": realtime,
+                           "initial_sha256": model.sha256(d)},
+                          files or {}, max(1, int(round(keyframe_s / dt))))
+    loop = Loop(model, d, layout, realtime=realtime, session=session, tel_dec=dec)
+    try:
+        loop.arm()
+    except Exception:
+        if session is not None:
+            session.close()
+        raise
     try:
         t0 = time.perf_counter()
         tel = loop.run(int(round(duration / dt)), idx, dec, on_chunk=on_chunk)
@@ -328,6 +492,9 @@ def simulate(model: Model, d: np.ndarray, layout: LayoutCfg, duration: float,
         stats = loop.stats()
     finally:
         final = loop.close()
+        rec_info = session.close() if session is not None else None
+    if rec_info is not None:
+        stats["recording"] = rec_info
     sig = {k: (tel[:, s] if k in ("ws_y", "ws_yaw", "q", "y", "yq") else tel[:, s.start])
            for k, s in where.items()}
     run = Run(**sig, status=int(loop.rts[F.RT_STATUS]), steps=int(loop.rts[F.RT_STEPS]),

@@ -55,6 +55,45 @@ def store_release(typingctx, arr, idx, val):
     return types.void(arr, idx, val), codegen
 
 
+@intrinsic
+def fence(typingctx):
+    """A sequentially consistent fence: no load or store moves across it."""
+    def codegen(context, builder, signature, args):
+        builder.fence("seq_cst")
+        return context.get_dummy_value()
+    return types.void(), codegen
+
+
+@njit(cache=True)
+def seq_write(lock, i, dst, src):
+    """Seqlock write of src into dst (same length) under the int64 word lock[i].
+
+    The single writer makes the word odd, copies, and makes it even again (release);
+    readers retry while it is odd or has changed. Never blocks.
+    """
+    s = lock[i]
+    store_release(lock, i, s + 1)
+    fence()
+    for k in range(src.shape[0]):
+        dst[k] = src[k]
+    store_release(lock, i, s + 2)
+
+
+@njit(cache=True)
+def seq_read(lock, i, src, dst, tries):
+    """Seqlock read of src into dst; False when no consistent copy came in ``tries``."""
+    for _ in range(tries):
+        s1 = load_acquire(lock, i)
+        if s1 & 1:
+            continue
+        for k in range(src.shape[0]):
+            dst[k] = src[k]
+        fence()
+        if load_acquire(lock, i) == s1:
+            return True
+    return False
+
+
 def _libc(builder, name, ret, argtys):
     fnty = ir.FunctionType(ret, argtys)
     return cgutils.get_or_insert_function(builder.module, fnty, name)

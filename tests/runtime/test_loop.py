@@ -29,6 +29,7 @@ def test_lifecycle_and_realtime_pacing(single):
         loop.run(1, np.zeros(1, np.int64), 0)
     loop.arm()
     assert loop.state == "armed"
+    assert loop.rts[F.RT_TIMEOUT_NS] == 2 * 500_000  # a silent worker is lost in 2 periods
     n = 400  # 0.2 s at dt 5e-4
     t0 = time.perf_counter()
     loop.run(n, np.zeros(1, np.int64), 0)
@@ -81,3 +82,25 @@ def test_runtime_trace_equals_the_offline_one(single):
     assert st["mode"] == "afap" and r_rt.steps == r_off.steps
     for k in ("t", "s", "v", "ws_y", "q", "y", "yq", "cb_ay"):
         assert np.array_equal(getattr(r_rt, k), getattr(r_off, k)), k
+
+
+def test_inputs_and_outputs_go_through_the_snapshots(single):
+    """An input set between chunks takes effect at the next step; outputs are published."""
+    model, d0 = single
+    loop = L.Loop(model, d0, layout("inline"), realtime=False)
+    loop.arm()
+    try:
+        loop.run(10, np.zeros(1, np.int64), 0)
+        t, step, out = loop.outputs()
+        assert step == 10 and t == pytest.approx(10 * model.settings["dt"])
+        lay = model.layout.blocks
+        veh = out[lay["out_veh"].offset - lay["out_wheel"].offset:]
+        assert veh[F.VO_V] == pytest.approx(10.0, rel=1e-3)
+        # a brake demand written through the snapshot reaches the model's input block
+        loop.set_input("in_global", 0, F.GI_BRAKE_DEMAND, 3e5)
+        loop.d[lay["in_global"].offset + F.GI_BRAKE_DEMAND] = 0.0  # direct writes lose
+        loop.run(1, np.zeros(1, np.int64), 0)
+        assert loop.d[lay["in_global"].offset + F.GI_BRAKE_DEMAND] == 3e5
+        assert loop.stats()["input_busy"] == 0
+    finally:
+        loop.close()

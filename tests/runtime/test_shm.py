@@ -126,3 +126,43 @@ def _pong(a, n):
         while load_acquire(a, 0) != i:
             cpu_yield()
         store_release(a, 8, i)
+
+
+@njit(cache=True)
+def _seq_writer(lock, dst, n):
+    """n snapshots where every element of snapshot k equals k."""
+    src = np.empty(dst.shape[0])
+    for k in range(1, n + 1):
+        src[:] = k
+        shm.seq_write(lock, 0, dst, src)
+
+
+def test_seqlock_reads_are_never_torn():
+    """A writer process hammers a 512-value snapshot; every read is one snapshot."""
+    width, n = 512, 20000
+    lock = shm.Segment.create("test", 8, np.int64)
+    data = shm.Segment.create("test", width, np.float64)
+    try:
+        code = ("import numpy as np; from simrt.runtime import shm; "
+                "from tests.runtime.test_shm import _seq_writer; "
+                f"l = shm.Segment.attach({lock.name!r}, 8, np.int64); "
+                f"d = shm.Segment.attach({data.name!r}, {width}, np.float64); "
+                f"_seq_writer(l.array, d.array, {n})")
+        root = Path(__file__).resolve().parents[2]
+        p = subprocess.Popen([sys.executable, "-c", code], cwd=root)
+        out = np.empty(width)
+        seen, last = 0, -1.0
+        t_end = time.monotonic() + 60
+        while p.poll() is None or seen == 0:
+            assert time.monotonic() < t_end
+            if shm.seq_read(lock.array, 0, data.array, out, 1000):
+                assert (out == out[0]).all(), "torn snapshot"
+                assert out[0] >= last  # snapshots never go back
+                last = out[0]
+                seen += 1
+        assert p.wait(60) == 0
+        assert shm.seq_read(lock.array, 0, data.array, out, 10) and out[0] == n
+        assert seen > 0 and lock.array[0] == 2 * n  # even: no write in progress
+    finally:
+        lock.close()
+        data.close()

@@ -1,0 +1,110 @@
+"""``simrt replay FILE --verify``: re-run a recording and compare every recorded value.
+
+The model is rebuilt from the run's parameters (metadata "run") after checking that the
+vehicle and track files still hash as their attachments do; the initial Data must match
+the recorded sha256. The run is then repeated inline and as fast as possible, each
+recorded input applied from the step it took effect; every ``/simrt/state`` value is
+compared bit for bit at its step, every keyframe by its sha256. Any layout's recording
+replays inline, since all layouts compute the same bits.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from simrt.core.step import run as run_steps
+from simrt.record.reader import read
+
+
+def _bits(x: float) -> int:
+    return int(np.float64(x).view(np.int64))
+
+
+def replay(path) -> dict:
+    """The verification report: ok, counts, the first difference (step, topic, field)."""
+    from simrt.record.session import input_names
+    from simrt.runtime.loop import telemetry_index, telemetry_names
+    from simrt.sim import from_run
+
+    rec = read(path)
+    rep = {"path": str(path), "ok": False, "complete": rec.complete, "compared": {},
+           "first_difference": None, "notes": list(rec.notes)}
+    meta = rec.metadata.get("run")
+    if meta is None:
+        rep["notes"].append("no run metadata: not a simrt run recording")
+        return rep
+    for name, key in (("vehicle.toml", "vehicle"), ("track.toml", "track")):
+        att = rec.attachments.get(name)
+        if att is None:
+            rep["notes"].append(f"attachment {name} missing")
+            return rep
+        now = hashlib.sha256(Path(meta[key]).read_bytes()).hexdigest()
+        if now != att.sha256:
+            rep["notes"].append(f"{meta[key]} changed since the recording (sha256 {now[:12]} "
+                                f"vs recorded {att.sha256[:12]})")
+            return rep
+    model, d = from_run(meta)
+    if model.sha256(d) != meta.get("initial_sha256"):
+        rep["first_difference"] = {"step": int(d[1]), "topic": "initial state",
+                                   "field": "state_sha256"}
+        return rep
+    idx, where = telemetry_index(model)
+    col = dict(zip(telemetry_names(where), idx.tolist(), strict=True))
+    in_at = model.layout.blocks["in_axle"].offset
+    in_idx = {n: in_at + k for k, n in enumerate(input_names(model))}
+    inputs, states, keys = defaultdict(list), {}, {}
+    for m in rec.messages(["/simrt/inputs", "/simrt/state", "/simrt/keyframe"]):
+        topic, msg = m.topic, m.data
+        if msg is None:
+            rep["notes"].append(f"an undecodable {topic} message")
+            return rep
+        step = int(msg["step"])
+        if topic == "/simrt/inputs":
+            inputs[step] += [(in_idx[n], float(v)) for n, v in msg["inputs"].items()]
+        elif topic == "/simrt/state":
+            states[step] = msg["values"]
+        else:
+            keys[step] = msg["sha256"]
+    rep["compared"] = {"state": 0, "keyframe": 0, "inputs": sum(map(len, inputs.values()))}
+    cur = int(d[1])
+    marks = sorted(set(states) | set(keys) | {s for s in inputs if s >= cur})
+    for target in marks:
+        while cur < target:  # inputs at step s hold from the start of step s + 1
+            for k, v in inputs.get(cur, ()):
+                d[k] = v
+            nxt = min([target] + [s for s in inputs if cur < s < target])
+            run_steps(model.M, d, nxt - cur)
+            cur = nxt
+        if target in keys:
+            rep["compared"]["keyframe"] += 1
+            if hashlib.sha256(np.ascontiguousarray(d, "<f8").tobytes()).hexdigest() \
+                    != keys[target]:
+                rep["first_difference"] = {"step": target, "topic": "/simrt/keyframe",
+                                           "field": "sha256"}
+                return rep
+        if target in states:
+            rep["compared"]["state"] += 1
+            for name, v in states[target].items():
+                if _bits(v) != _bits(d[col[name]]):
+                    rep["first_difference"] = {"step": target, "topic": "/simrt/state",
+                                               "field": name, "recorded": v,
+                                               "replayed": float(d[col[name]])}
+                    return rep
+    rep["ok"] = rep["compared"]["state"] > 0 and rec.complete
+    if not rec.complete:
+        rep["notes"].append("recording incomplete: verified up to its last complete chunk")
+    rep["steps"] = cur
+    return rep
+
+
+def render(rep: dict) -> str:
+    lines = [f"{rep['path']}: {'bit-identical' if rep['ok'] else 'NOT verified'}",
+             f"  compared: {rep['compared']}"]
+    if rep["first_difference"]:
+        lines.append(f"  first difference: {rep['first_difference']}")
+    lines += [f"  note: {n}" for n in rep["notes"]]
+    return "\n".join(lines)

@@ -1,0 +1,156 @@
+"""Lock-free single-producer single-consumer ring of fixed-size float64 records in shm.
+
+Producer: the real-time loop (compiled code; ``push`` never blocks, never allocates).
+Consumer: a recorder process (Python ``Ring.pop`` or the compiled ``pop``).
+
+Two segments: an int64 control segment of ``CTL_WORDS`` words (three 64-byte lines, so the
+producer's and the consumer's words never share a cache line) and a float64 body of
+``capacity * width`` (record k lives in slot ``k % capacity``)::
+
+    line 0 (read-only after create): CAPACITY, WIDTH, POLICY
+    line 1 (producer writes):        HEAD, DROPPED, FAULT
+    line 2 (consumer writes):        TAIL
+
+HEAD and TAIL are monotonically increasing record counters; ``HEAD - TAIL`` records are
+pending. The producer writes a slot, then publishes HEAD with a release store; the consumer
+reads HEAD with an acquire load, copies the slots, then publishes TAIL with a release store
+(the producer reads TAIL with an acquire load before reusing a slot), so no record is torn.
+
+Policies: ``DROP`` (telemetry) counts a push onto a full ring in DROPPED and goes on;
+``FAULT`` (inputs: a lost record must not pass silently) also sets the FAULT word, and the
+caller must treat ``push() == False`` as a fault.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from simrt.runtime.shm import Segment, acquire, load_acquire, store_release
+
+CAPACITY, WIDTH, POLICY = 0, 1, 2
+HEAD, DROPPED, FAULT = 8, 9, 10
+TAIL = 16
+CTL_WORDS = 24
+DROP, FAULT_POLICY = 0, 1
+
+
+@njit(cache=True)
+def push(ctl, body, rec):
+    """Producer: append rec (width float64) to the ring; False (nothing written) when full."""
+    head = ctl[HEAD]  # producer-owned: a plain load sees its own last store
+    cap = body.shape[0]
+    if head - load_acquire(ctl, TAIL) >= cap:
+        store_release(ctl, DROPPED, ctl[DROPPED] + 1)
+        if ctl[POLICY] == FAULT_POLICY:
+            store_release(ctl, FAULT, 1)
+        return False
+    slot = head % cap
+    for j in range(body.shape[1]):
+        body[slot, j] = rec[j]
+    store_release(ctl, HEAD, head + 1)  # publishes the slot
+    return True
+
+
+@njit(cache=True)
+def push_many(ctl, body, recs):
+    """Producer: append the rows of recs (n, width); returns how many fit (the rest drop)."""
+    head = ctl[HEAD]
+    cap = body.shape[0]
+    n = min(recs.shape[0], cap - (head - load_acquire(ctl, TAIL)))
+    for i in range(n):
+        slot = (head + i) % cap
+        for j in range(body.shape[1]):
+            body[slot, j] = recs[i, j]
+    store_release(ctl, HEAD, head + n)
+    lost = recs.shape[0] - n
+    if lost > 0:
+        store_release(ctl, DROPPED, ctl[DROPPED] + lost)
+        if ctl[POLICY] == FAULT_POLICY:
+            store_release(ctl, FAULT, 1)
+    return n
+
+
+@njit(cache=True)
+def pop(ctl, body, out):
+    """Consumer: copy up to out.shape[0] pending records into out (n, width); returns n."""
+    tail = ctl[TAIL]  # consumer-owned
+    cap = body.shape[0]
+    n = min(load_acquire(ctl, HEAD) - tail, out.shape[0])
+    for i in range(n):
+        slot = (tail + i) % cap
+        for j in range(body.shape[1]):
+            out[i, j] = body[slot, j]
+    store_release(ctl, TAIL, tail + n)  # frees the slots for the producer
+    return n
+
+
+class Ring:
+    """A ring over two shm segments; pass ``ctl`` and ``body`` to compiled push/pop.
+
+    ``Ring.create`` (the owner) unlinks the segments on close; ``Ring.attach(*ring.names,
+    capacity, width)`` maps them in another process without ever unlinking them.
+    """
+
+    def __init__(self, ctl: Segment, body: Segment, capacity: int, width: int):
+        self._segs = (ctl, body)
+        self.ctl = ctl.array
+        self.body = body.array.reshape(capacity, width)
+        self.capacity, self.width = capacity, width
+
+    @classmethod
+    def create(cls, tag: str, capacity: int, width: int, policy: int = DROP) -> Ring:
+        """A new ring of capacity records of width float64; policy DROP or FAULT_POLICY."""
+        if capacity < 1 or width < 1 or policy not in (DROP, FAULT_POLICY):
+            raise ValueError(f"ring {tag}: capacity {capacity}, width {width}, policy {policy}")
+        ctl = Segment.create(f"{tag}-ctl", CTL_WORDS, np.int64)
+        body = Segment.create(f"{tag}-body", capacity * width, np.float64)
+        ctl.array[[CAPACITY, WIDTH, POLICY]] = capacity, width, policy
+        return cls(ctl, body, capacity, width)
+
+    @classmethod
+    def attach(cls, ctl_name: str, body_name: str, capacity: int, width: int) -> Ring:
+        """Map an existing ring (by ``names``); checks its capacity and width."""
+        ctl = Segment.attach(ctl_name, CTL_WORDS, np.int64)
+        if (ctl.array[CAPACITY], ctl.array[WIDTH]) != (capacity, width):
+            shape = (int(ctl.array[CAPACITY]), int(ctl.array[WIDTH]))
+            ctl.close()
+            raise ValueError(f"ring {ctl_name}: (capacity, width) {shape}, expected "
+                             f"{(capacity, width)}")
+        return cls(ctl, Segment.attach(body_name, capacity * width, np.float64),
+                   capacity, width)
+
+    @property
+    def names(self) -> tuple[str, str]:
+        """(control, body) segment names, for ``Ring.attach`` in a spawned process."""
+        return self._segs[0].name, self._segs[1].name
+
+    def push(self, rec) -> bool:
+        """Producer side from Python (tests, tools); see ``push``."""
+        return push(self.ctl, self.body, np.ascontiguousarray(rec, np.float64))
+
+    def pop(self, max_n: int | None = None) -> np.ndarray:
+        """Consumer: up to max_n (default capacity) pending records, (n, width), copied."""
+        out = np.empty((self.capacity if max_n is None else max_n, self.width))
+        return out[: pop(self.ctl, self.body, out)]
+
+    @property
+    def dropped(self) -> int:
+        """Records lost to a full ring (pushes that returned False)."""
+        return int(acquire(self.ctl, DROPPED))
+
+    @property
+    def faulted(self) -> bool:
+        """A push failed on a FAULT_POLICY ring."""
+        return bool(acquire(self.ctl, FAULT))
+
+    @property
+    def pending(self) -> int:
+        """Records pushed and not yet popped."""
+        return int(acquire(self.ctl, HEAD) - acquire(self.ctl, TAIL))
+
+    def close(self) -> None:
+        """Unmap (and unlink, for the owner) both segments."""
+        self.ctl = self.body = None
+        for seg in self._segs:
+            seg.close()

@@ -1,0 +1,78 @@
+"""Record a run on the runtime, replay it bit for bit; a changed value is found."""
+
+import pytest
+
+from simrt.core import fields as F
+from simrt.record.check import check
+from simrt.record.reader import read
+from simrt.record.replay import replay
+from simrt.record.writer import Recorder
+from simrt.runtime import loop as L
+from simrt.sim import from_run
+from tests.runtime.conftest import ROOT, layout
+
+PARAMS = {"vehicle": str(ROOT / "config" / "vehicles" / "single_wheelset.toml"),
+          "track": str(ROOT / "tracks" / "straight.toml"), "speed_m_s": 10.0, "dt": 5e-4,
+          "contact": "table"}
+FILES = {"vehicle.toml": PARAMS["vehicle"], "track.toml": PARAMS["track"]}
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    """0.2 s on the two-core layout, a brake demand set through the inputs mid-run."""
+    path = tmp_path_factory.mktemp("rec") / "run.mcap"
+    model, d = from_run(PARAMS)
+
+    def brake(loop):
+        if loop.rts[F.RT_STEPS] == 200:
+            loop.set_input("in_global", 0, F.GI_BRAKE_DEMAND, 2e5)
+    r, st, final, events = L.simulate(model, d, layout("two-core"), 0.2, realtime=False,
+                                      on_chunk=brake, record=str(path), meta=PARAMS,
+                                      files=FILES, keyframe_s=0.05)
+    return path, st, final, model
+
+
+def test_the_recording_is_complete(recorded):
+    path, st, final, model = recorded
+    rep = check(path)
+    assert rep["ok"] and rep["complete"]
+    assert rep["topics"]["/simrt/state"]["messages"] == 40  # every 5 ms of 0.2 s
+    assert rep["topics"]["/simrt/inputs"]["messages"] == 1
+    # the initial one, every 0.05 s (steps 100 .. 400), and the final one at close
+    assert rep["topics"]["/simrt/keyframe"]["messages"] == 6
+    assert st["recording"]["telemetry_dropped"] == 0 and st["recording"]["inputs_lost"] == 0
+    msg = read(path).topic("/simrt/inputs")[0]
+    assert msg["step"] == 200 and msg["inputs"] == {"brake_demand": 2e5}
+
+
+def test_replay_verifies_bit_for_bit(recorded):
+    path, *_ = recorded
+    rep = replay(path)
+    assert rep["ok"], rep
+    assert rep["compared"] == {"state": 40, "keyframe": 5, "inputs": 1}  # 5 distinct steps
+    assert rep["steps"] == 400
+
+
+def test_a_changed_value_is_the_first_difference(recorded, tmp_path):
+    path, *_ = recorded
+    bad = tmp_path / "bad.mcap"
+    src = read(path)
+    with Recorder(bad) as w:
+        for name, md in src.metadata.items():
+            if name != "attachments":
+                w.metadata(name, md)
+        for name, att in src.attachments.items():
+            w.attach(name, att.data, att.media_type)
+        chans = {}
+        for m in src.messages():
+            if m.topic not in chans:
+                chans[m.topic] = w.channel(m.topic)
+            obj = m.data
+            if m.topic == "/simrt/state" and obj["step"] == 100:
+                obj["values"]["v"] = obj["values"]["v"] + 1e-12
+            w.write(chans[m.topic], m.log_time_ns, m.publish_time_ns, obj)
+    rep = replay(bad)
+    assert not rep["ok"]
+    assert rep["first_difference"]["step"] == 100
+    assert rep["first_difference"]["topic"] == "/simrt/state"
+    assert rep["first_difference"]["field"] == "v"
