@@ -251,6 +251,10 @@ def run(what: str, quick: bool = False, duration: float | None = None) -> dict:
         from simrt.runtime.bench import rt
 
         return rt(quick, duration)
+    if what == "record":
+        from simrt.record.bench import recording
+
+        return recording(duration if duration is not None else (3.0 if quick else 10.0))
     if what == "geometry":
         return geometry(quick)
     if what == "contact":

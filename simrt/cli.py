@@ -266,6 +266,12 @@ def cmd_replay(a) -> int:
     return 0 if rep["ok"] or not a.verify else 1
 
 
+def cmd_daemon(a) -> int:
+    from simrt.runtime.supervisor import main as daemon
+
+    return daemon(a.config)
+
+
 def cmd_compare(a) -> int:
     from simrt.record.compare import compare, plot, render
 
@@ -328,6 +334,11 @@ def parser() -> argparse.ArgumentParser:
     rck.add_argument("file")
     rck.add_argument("--json", action="store_true")
     rck.set_defaults(fn=cmd_record)
+
+    dm = sub.add_parser("daemon", help="the supervised real-time simulator of a rig "
+                                       "(systemd Type=notify; see systemd/README.md)")
+    dm.add_argument("--config", required=True, help="config/rigs/<rig>.toml")
+    dm.set_defaults(fn=cmd_daemon)
 
     rp = sub.add_parser("replay", help="re-run a recording from its parameters and inputs")
     rp.add_argument("file")
@@ -402,11 +413,11 @@ def parser() -> argparse.ArgumentParser:
     v.set_defaults(fn=cmd_validate)
 
     be = sub.add_parser("bench", help="benchmarks (timings), JSON")
-    be.add_argument("what", choices=["geometry", "contact", "step", "rt"])
+    be.add_argument("what", choices=["geometry", "contact", "step", "rt", "record"])
     be.add_argument("--json", action="store_true")
     be.add_argument("--quick", action="store_true", help="fewer repetitions")
     be.add_argument("--duration", type=float,
-                    help="rt: seconds of real-time running (default 60, --quick 5)")
+                    help="rt, record: seconds of real-time running (default 60 and 10)")
     be.set_defaults(fn=cmd_bench)
 
     t = sub.add_parser("table", help="build (or find cached) contact tables of a wheelset")

@@ -289,6 +289,7 @@ RT_FIELDS = (
     ("spin", "-", "1: spin while waiting for workers, 0: yield"),
     ("overrun_limit", "-", "safe-stop after this many consecutive overruns; 0: continue"),
     ("loss_stop", "-", "1: safe-stop when a worker is lost, 0: compute its wheels inline"),
+    ("derail_stop", "-", "1: safe-stop at the derailment limit (status flag), 0: go on"),
     ("steps", "-", "steps done"),
     ("overruns", "-", "steps that ended after the next step's deadline"),
     ("missed", "-", "periods skipped after overruns (the simulation's lag, in steps)"),
@@ -299,12 +300,12 @@ RT_FIELDS = (
     ("lost", "-", "mask of the workers lost so far"),
     ("status", "-", "OR of the steps' status flags"),
     ("reason", "-", "why the last call ended: 0 done, 1 stop request, 2 NaN, "
-                    "3 overruns, 4 worker lost, 5 inputs ring full"),
+                    "3 overruns, 4 worker lost, 5 inputs ring full, 6 derailment limit"),
     ("tel_rows", "-", "telemetry rows written by the last call"),
     ("input_busy", "-", "steps that kept the previous inputs: no consistent copy in time"),
 )
 RT_BINS = 20000  # histogram bins of 1 us (the last one collects everything beyond)
-END_DONE, END_STOP, END_NAN, END_OVERRUN, END_LOST, END_INPUT_LOST = 0, 1, 2, 3, 4, 5
+END_DONE, END_STOP, END_NAN, END_OVERRUN, END_LOST, END_INPUT_LOST, END_DERAIL = range(7)
 
 def _generate(prefix, table):
     for i, (name, _unit, _doc) in enumerate(table):

@@ -62,3 +62,46 @@ def bench(n_messages: int = 20_000, path: str | os.PathLike | None = None, *,
 if __name__ == "__main__":
     n = int(sys.argv[1]) if len(sys.argv) > 1 else 20_000
     print(json.dumps(bench(n), indent=2))
+
+
+def recording(duration_s: float = 10.0) -> dict[str, Any]:
+    """The recorder beside the real-time loop: the Manchester wagon (table contact, inline
+    layout on core 0) paced at 2 kHz, recorded at the default decimation (every 5 ms) and at
+    full rate (every step): the recorder's CPU share, drops, MB per simulated minute."""
+    from simrt.config import ROOT
+    from simrt.runtime import loop as L
+    from simrt.runtime.workers import layout_path, load_layout
+    from simrt.sim import from_run
+
+    params = {"vehicle": str(ROOT / "config/vehicles/manchester_vehicle1.toml"),
+              "track": str(ROOT / "tracks/r1200_c40.toml"), "speed_m_s": 45.0, "dt": 5e-4,
+              "contact": "table", "mu": 0.2}
+    files = {"vehicle.toml": params["vehicle"], "track.toml": params["track"]}
+    out: dict[str, Any] = {}
+    for name, rdt in (("default_5ms", 0.005), ("full_rate_2khz", 5e-4)):
+        model, d = from_run(params)
+        fd, path = tempfile.mkstemp(suffix=".mcap")
+        os.close(fd)
+        try:
+            t0 = time.perf_counter()
+            r, st, _, _ = L.simulate(model, d, load_layout(layout_path("inline")), duration_s,
+                                     realtime=True, record_dt=rdt, record=path, meta=params,
+                                     files=files)
+            wall = time.perf_counter() - t0
+            rec = st["recording"]
+            size = Path(path).stat().st_size
+        finally:
+            os.unlink(path)
+        cpu = rec["recorder_cpu_s"]
+        out[name] = {"messages_per_s": round(1.0 / rdt), "seconds": duration_s,
+                     "recorder_cpu_share": round(cpu / wall, 3) if cpu is not None else None,
+                     "telemetry_dropped": rec["telemetry_dropped"],
+                     "mb_per_sim_minute": round(size / duration_s * 60 / 1e6, 2),
+                     "loop_overruns": st["overruns"], "lateness_us": st["lateness_us"]}
+    full = out["full_rate_2khz"]
+    out["writer"] = {k: v for k, v in bench(20_000).items()
+                     if k in ("messages_per_s", "mb_per_1000_messages", "compression")}
+    out["goal"] = "full-rate 2 kHz state with one core to spare: no drops, recorder < 1 core"
+    out["met"] = bool(full["telemetry_dropped"] == 0 and full["recorder_cpu_share"] is not None
+                      and full["recorder_cpu_share"] < 1.0)
+    return out

@@ -11,11 +11,13 @@ from __future__ import annotations
 
 import hashlib
 import multiprocessing as mp
+import os
 import time
 from pathlib import Path
 
 import numpy as np
 
+from simrt.core import fields as F
 from simrt.runtime.ring import DROP, FAULT_POLICY, Ring
 
 TEL_CAP, INP_CAP, KEY_CAP = 8192, 8192, 8
@@ -34,44 +36,106 @@ def input_names(model) -> list[str]:
     return out
 
 
+def wheel_names(model) -> list[str]:
+    """Wheel names (``<wheelset body>.left|right``), in wheel order."""
+    ws = model.M[2]
+    return [f"{model.body_names[int(ws[w, F.W_BODY])]}.{side}"
+            for w in range(ws.shape[0]) for side in ("left", "right")]
+
+
+def _rt_values(rts) -> dict:
+    keep = ("steps", "overruns", "missed", "late_max_ns", "compute_max_ns", "lost",
+            "status", "input_busy", "period_ns")
+    return {n: float(rts[k]) for k, (n, _u, _d) in enumerate(F.RT_FIELDS) if n in keep}
+
+
 class Session:
     """The loop-side half of a recording: the rings and the recorder process."""
 
     def __init__(self, path, n_data: int, tel_names: list[str], in_names: list[str],
-                 meta: dict, files: dict, keyframe_every: int):
+                 wheels: list[str], meta: dict, files: dict, keyframe_every: int,
+                 contact_every: int):
         self.path = Path(path)
         self.tel = Ring.create("tel", TEL_CAP, 2 + len(tel_names), DROP)
         self.inp = Ring.create("inp", INP_CAP, 3, FAULT_POLICY)
         self.key = Ring.create("key", KEY_CAP, n_data, DROP)
-        self.keyframe_every = keyframe_every
+        self.con = Ring.create("con", TEL_CAP, 2 + len(wheels) * F.N_WHEEL_OUT, DROP)
+        self.keyframe_every, self.contact_every = keyframe_every, contact_every
         ctx = mp.get_context("spawn")
         self.queue = ctx.Queue()
         self.proc = ctx.Process(
             target=_recorder_main, name="simrt-recorder", daemon=True,
             args=(str(self.path), self.tel.names, self.inp.names, self.key.names,
-                  (TEL_CAP, INP_CAP, KEY_CAP), n_data, tel_names, in_names, meta, files,
-                  self.queue))
+                  self.con.names, (TEL_CAP, INP_CAP, KEY_CAP), n_data, tel_names, in_names,
+                  wheels, meta, files, self.queue))
         self.proc.start()
 
     def event(self, step: int, t: float, kind: str, detail: str = "") -> None:
         self.queue.put(("event", int(step), float(t), kind, detail))
 
+    def rt(self, step: int, t: float, rts) -> None:
+        """RT statistics so far (between chunks) for ``/simrt/rt``."""
+        self.queue.put(("rt", int(step), float(t), _rt_values(rts), ""))
+
+    def client_spec(self) -> dict:
+        """What the loop process needs to attach the rings (``Client``); pass the queue
+        beside it to the spawned process."""
+        return {"tel": self.tel.names, "inp": self.inp.names, "key": self.key.names,
+                "con": self.con.names, "caps": (TEL_CAP, INP_CAP, KEY_CAP),
+                "tel_width": self.tel.body.shape[1], "con_width": self.con.body.shape[1],
+                "n_data": self.key.body.shape[1], "keyframe_every": self.keyframe_every,
+                "contact_every": self.contact_every}
+
+
+    def cpu_s(self) -> float | None:
+        """CPU seconds the recorder process has used so far (Linux /proc)."""
+        try:
+            f = Path(f"/proc/{self.proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
+            return (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
+        except (OSError, ValueError, IndexError):
+            return None
+
     def close(self, timeout_s: float = 60.0) -> dict:
         """Finish the file (the recorder drains what is left); counters of the rings."""
+        cpu = self.cpu_s()
         self.queue.put(None)
         self.proc.join(timeout_s)
         if self.proc.is_alive():
             self.proc.kill()
         out = {"path": str(self.path), "telemetry_dropped": self.tel.dropped,
                "keyframes_dropped": self.key.dropped, "inputs_lost": self.inp.dropped,
-               "recorder_exit": self.proc.exitcode}
-        for r in (self.tel, self.inp, self.key):
+               "recorder_exit": self.proc.exitcode, "recorder_cpu_s": cpu}
+        for r in (self.tel, self.inp, self.key, self.con):
             r.close()
         return out
 
 
-def _recorder_main(path, tel_names_shm, inp_names_shm, key_names_shm, caps, n_data,
-                   tel_names, in_names, meta, files, queue):
+class Client:
+    """The producer half of a Session in another process (the loop's): attached rings,
+    events by the session's queue. ``close`` detaches; the Session owns the segments."""
+
+    def __init__(self, spec: dict, queue):
+        cap = spec["caps"]
+        self.tel = Ring.attach(*spec["tel"], cap[0], spec["tel_width"])
+        self.inp = Ring.attach(*spec["inp"], cap[1], 3)
+        self.key = Ring.attach(*spec["key"], cap[2], spec["n_data"])
+        self.con = Ring.attach(*spec["con"], cap[0], spec["con_width"])
+        self.keyframe_every, self.contact_every = spec["keyframe_every"], spec["contact_every"]
+        self.queue = queue
+
+    def rt(self, step: int, t: float, rts) -> None:
+        self.queue.put(("rt", int(step), float(t), _rt_values(rts), ""))
+
+    def event(self, step: int, t: float, kind: str, detail: str = "") -> None:
+        self.queue.put(("event", int(step), float(t), kind, detail))
+
+    def close(self) -> None:
+        for r in (self.tel, self.inp, self.key, self.con):
+            r.close()
+
+
+def _recorder_main(path, tel_names_shm, inp_names_shm, key_names_shm, con_names_shm, caps,
+                   n_data, tel_names, in_names, wheels, meta, files, queue):
     """The recorder process: attach the rings, write until the sentinel, then drain."""
     import queue as q
 
@@ -81,19 +145,30 @@ def _recorder_main(path, tel_names_shm, inp_names_shm, key_names_shm, caps, n_da
     tel = Ring.attach(*tel_names_shm, caps[0], 2 + len(tel_names))
     inp = Ring.attach(*inp_names_shm, caps[1], 3)
     key = Ring.attach(*key_names_shm, caps[2], n_data)
+    nwf = F.N_WHEEL_OUT
+    con = Ring.attach(*con_names_shm, caps[0], 2 + len(wheels) * nwf)
+    wfields = [n for n, _u, _d in F.WHEEL_OUT_FIELDS]
     with Recorder(path) as rec:
         rec.metadata("simrt", run_metadata())
         rec.metadata("run", {k: str(v) for k, v in meta.items()})
         for name, p in files.items():
             rec.attach(name, Path(p).read_bytes(), "text/plain")
         ch = {t: rec.channel(t) for t in ("/simrt/state", "/simrt/inputs", "/simrt/keyframe",
-                                          "/simrt/events")}
+                                          "/simrt/events", "/simrt/contact", "/simrt/rt")}
         done = False
+        parent = mp.parent_process()
         while True:
+            if parent is not None and not parent.is_alive():
+                done = True  # the owner died: drain what is there and finish the file
             try:
                 item = queue.get(timeout=DRAIN_S)
                 if item is None:
                     done = True
+                elif item[0] == "rt":
+                    _, step, t, vals, _ = item
+                    rec.write(ch["/simrt/rt"], int(t * 1e9), time.time_ns(),
+                              {"step": step, "t": t, "overruns": int(vals["overruns"]),
+                               "values": vals})
                 else:
                     _, step, t, kind, detail = item
                     rec.write(ch["/simrt/events"], int(t * 1e9), time.time_ns(),
@@ -109,10 +184,16 @@ def _recorder_main(path, tel_names_shm, inp_names_shm, key_names_shm, caps, n_da
                 vals = {n: float(x) for n, x in zip(tel_names, row[2:], strict=True)}
                 rec.write(ch["/simrt/state"], int(row[1] * 1e9), time.time_ns(),
                           {"step": int(row[0]), "t": float(row[1]), "values": vals})
+            for row in con.pop():
+                ws = [{"wheel": k, "name": nm, "patches": int(row[2 + k * nwf + F.WO_NPATCH]),
+                       "values": dict(zip(wfields, row[2 + k * nwf:2 + (k + 1) * nwf].tolist(),
+                                          strict=True))} for k, nm in enumerate(wheels)]
+                rec.write(ch["/simrt/contact"], int(row[1] * 1e9), time.time_ns(),
+                          {"step": int(row[0]), "t": float(row[1]), "wheels": ws})
             for row in key.pop():
                 rec.write(ch["/simrt/keyframe"], int(row[0] * 1e9), time.time_ns(),
                           topics.keyframe(int(row[1]), float(row[0]), row))
-            if done and not (tel.pending or inp.pending or key.pending):
+            if done and not (tel.pending or inp.pending or key.pending or con.pending):
                 break
         rec.metadata("counters", {"telemetry_dropped": str(tel.dropped),
                                   "keyframes_dropped": str(key.dropped),

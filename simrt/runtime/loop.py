@@ -27,6 +27,7 @@ from simrt.core import fields as F
 from simrt.model import Model
 from simrt.runtime import rt, shm
 from simrt.runtime.exchange import pool_step
+from simrt.runtime.io import IO_IN, IO_OUT, N_LOCK, IoPort
 from simrt.runtime.ring import push
 from simrt.runtime.shm import (
     clock_ns,
@@ -39,10 +40,10 @@ from simrt.runtime.shm import (
 )
 from simrt.runtime.workers import LayoutCfg, Pool
 
-IO_IN, IO_OUT = 0, F.CTL_LINE  # seqlock words of the inputs and outputs snapshots
 REASONS = {F.END_DONE: "done", F.END_STOP: "stop request", F.END_NAN: "NaN in the state",
            F.END_OVERRUN: "consecutive overruns", F.END_LOST: "contact worker lost",
-           F.END_INPUT_LOST: "inputs ring full (an input would be lost)"}
+           F.END_INPUT_LOST: "inputs ring full (an input would be lost)",
+           F.END_DERAIL: "derailment limit"}
 
 
 @njit(cache=True)
@@ -100,21 +101,28 @@ def _outputs(d, io, iolock, iomap):
 
 
 @njit(cache=True)
-def _record(d, rts, dec, tel_idx, rec, tr_c, tr_b, trow, kr_c, kr_b):
-    """Push the step's telemetry row and keyframe when the step counter (d[1]) is a
-    multiple of dec, of rec[1]."""
-    if dec > 0 and int(d[1]) % dec == 0:
+def _record(d, rts, dec, tel_idx, rec, tr_c, tr_b, trow, kr_c, kr_b, cr_c, cr_b, crow):
+    """Push the step's telemetry row, keyframe and contact row when the step counter
+    (d[1]) is a multiple of dec, rec[1] and rec[2] (the contact row: step, t, then the
+    out_wheel block from Data offset rec[3])."""
+    step = int(d[1])
+    if dec > 0 and step % dec == 0:
         trow[0], trow[1] = d[1], d[0]
         for j in range(tel_idx.shape[0]):
             trow[2 + j] = d[tel_idx[j]]
         push(tr_c, tr_b, trow)
-    if rec[1] > 0 and int(d[1]) % rec[1] == 0:
+    if rec[1] > 0 and step % rec[1] == 0:
         push(kr_c, kr_b, d)
+    if rec[2] > 0 and step % rec[2] == 0:
+        crow[0], crow[1] = d[1], d[0]
+        for j in range(crow.shape[0] - 2):
+            crow[2 + j] = d[rec[3] + j]
+        push(cr_c, cr_b, crow)
 
 
 @njit(cache=True)
 def run_rt(M, d, ctl, owner, rts, hc, hl, n, tel_idx, tel, dec, io, iolock, iomap, rec,
-           tr_c, tr_b, trow, ir_c, ir_b, irow, kr_c, kr_b):
+           tr_c, tr_b, trow, ir_c, ir_b, irow, kr_c, kr_b, cr_c, cr_b, crow):
     """Up to n steps at the period of rts (afap when 0); returns the steps done.
 
     Each period: read the inputs snapshot, step, publish the outputs snapshot (both under
@@ -146,7 +154,7 @@ def run_rt(M, d, ctl, owner, rts, hc, hl, n, tel_idx, tel, dec, io, iolock, ioma
         status, lost = pool_step(M, d, ctl, owner, spin, rts[F.RT_TIMEOUT_NS])
         _outputs(d, io, iolock, iomap)
         if rec[0] == 1:
-            _record(d, rts, dec, tel_idx, rec, tr_c, tr_b, trow, kr_c, kr_b)
+            _record(d, rts, dec, tel_idx, rec, tr_c, tr_b, trow, kr_c, kr_b, cr_c, cr_b, crow)
         t1 = clock_ns()
         comp = t1 - t0
         hc[min(comp // 1000, last)] += 1
@@ -180,6 +188,9 @@ def run_rt(M, d, ctl, owner, rts, hc, hl, n, tel_idx, tel, dec, io, iolock, ioma
         if not in_ok:
             rts[F.RT_REASON] = F.END_INPUT_LOST
             break
+        if status & F.STATUS_DERAIL and rts[F.RT_DERAIL_STOP] == 1:
+            rts[F.RT_REASON] = F.END_DERAIL
+            break
         lim = rts[F.RT_OVERRUN_LIMIT]
         if lim > 0 and rts[F.RT_CONSECUTIVE] >= lim:
             rts[F.RT_REASON] = F.END_OVERRUN
@@ -212,6 +223,8 @@ class Loop:
     applied: list = field(default_factory=list)
     events: list = field(default_factory=list)
     session: object = None  # a simrt.record.session.Session when the run is recorded
+    rig_safe: dict = field(default_factory=dict)  # rig outputs' safe values (bridges apply)
+    derail_stop: bool = False  # fault at the derailment limit (the daemon's runs do)
     tel_dec: int = 0  # telemetry decimation of the recording (steps)
 
     def _event(self, kind: str, detail: str = "") -> None:
@@ -227,10 +240,13 @@ class Loop:
         s = self.session
         if s is None:
             c, b = zeros_ring()
-            return (np.zeros(2, np.int64), c, b, np.zeros(1), c, b, np.zeros(3), c, b)
-        rec = np.array([1, s.keyframe_every], dtype=np.int64)
+            return (np.zeros(4, np.int64), c, b, np.zeros(1), c, b, np.zeros(3), c, b, c, b,
+                    np.zeros(3))
+        rec = np.array([1, s.keyframe_every, s.contact_every,
+                        self.model.layout.blocks["out_wheel"].offset], dtype=np.int64)
         return (rec, s.tel.ctl, s.tel.body, np.zeros(s.tel.body.shape[1]), s.inp.ctl,
-                s.inp.body, np.zeros(3), s.key.ctl, s.key.body)
+                s.inp.body, np.zeros(3), s.key.ctl, s.key.body, s.con.ctl, s.con.body,
+                np.zeros(s.con.body.shape[1]))
 
     def arm(self) -> None:
         """Segments, workers, compiled code, memory lock, GC frozen: ready to run."""
@@ -246,9 +262,13 @@ class Loop:
         n_in = lay["in_axle"].size + lay["in_global"].size
         n_out = lay["patches"].offset - a_out.offset  # out_wheel, out_axle, out_veh
         self.iomap = np.array([n_in, a_in.offset, a_out.offset, n_out], dtype=np.int64)
-        self.io = shm.Segment.create("io", 2 * n_in + 2 + n_out, np.float64)
+        n_axles = self.model.M[2].shape[0]
+        rig = list(self.rig_safe)
+        self.io = shm.Segment.create("io", IoPort.size(n_axles, rig), np.float64)
         self.io.array[:n_in] = self.d0[a_in.offset:a_in.offset + n_in]
-        self.iolock = shm.Segment.create("iolock", 2 * F.CTL_LINE, np.int64)
+        self.iolock = shm.Segment.create("iolock", N_LOCK, np.int64)
+        self.port = IoPort(self.io.array, self.iolock.array, n_axles, rig)
+        assert self.port.n_in == n_in and self.port.n_out == 2 + n_out  # one field table
         self.pool = Pool(self.layout, self.model.M, self.data, self.ctl, nw, self.realtime)
         self.owner = self.pool.owner
         dt = self.model.settings["dt"]
@@ -262,6 +282,7 @@ class Loop:
         self.rts[F.RT_OVERRUN_LIMIT] = (pol.overrun_consecutive
                                         if pol.overrun == "safe-stop" else 0)
         self.rts[F.RT_LOSS_STOP] = int(pol.worker_loss == "safe-stop")
+        self.rts[F.RT_DERAIL_STOP] = int(self.derail_stop)
         self.hc = np.zeros(F.RT_BINS, dtype=np.int64)
         self.hl = np.zeros(F.RT_BINS, dtype=np.int64)
         try:
@@ -322,12 +343,16 @@ class Loop:
                        self.io.array, self.iolock.array, self.iomap, *rec)
             done += k
             rows.append(tel[:self.rts[F.RT_TEL_ROWS]].copy())
+            if self.session is not None:
+                self.session.rt(int(self.data.array[1]), float(self.data.array[0]), self.rts)
             if self.rts[F.RT_LOST]:
                 for name in self.pool.reap(int(self.rts[F.RT_LOST])):
                     self._event("worker-lost", name)
             reason = int(self.rts[F.RT_REASON])
             if reason != F.END_DONE:
                 self.state = "stopped" if reason == F.END_STOP else "faulted"
+                if self.state == "faulted":
+                    self.safe_state(REASONS[reason])  # the rig first
                 self._event(self.state, REASONS[reason])
                 break
             if on_chunk is not None and on_chunk(self) is True:
@@ -359,6 +384,19 @@ class Loop:
                         1_000_000):
             raise RuntimeError("outputs: no consistent snapshot (writer stuck mid-write)")
         return float(buf[0]), int(buf[1]), buf[2:]
+
+    def io_spec(self) -> dict:
+        """What a bridge needs to attach the snapshots (``IoPort.attach``)."""
+        return {"io": self.io.name, "io_words": self.io.array.shape[0],
+                "lock": self.iolock.name, "n_axles": self.port.n_axles,
+                "rig": list(self.rig_safe)}
+
+    def safe_state(self, why: str) -> None:
+        """Put the rig outputs in their safe state (first, before anything else on a fault)
+        and record why."""
+        if getattr(self, "port", None) is not None:
+            self.port.write_rig(True, self.rig_safe)
+        self._event("safe-state", why)
 
     def request_stop(self) -> None:
         """Ask the running loop to stop after its current step (any thread)."""
@@ -471,13 +509,14 @@ def simulate(model: Model, d: np.ndarray, layout: LayoutCfg, duration: float,
     idx, where = telemetry_index(model)
     session = None
     if record is not None:
-        from simrt.record.session import Session, input_names
+        from simrt.record.session import Session, input_names, wheel_names
 
         session = Session(record, d.shape[0], telemetry_names(where), input_names(model),
+                          wheel_names(model),
                           {**(meta or {}), "dt": dt, "record_dt": record_dt,
                            "layout": layout.name, "realtime": realtime,
                            "initial_sha256": model.sha256(d)},
-                          files or {}, max(1, int(round(keyframe_s / dt))))
+                          files or {}, max(1, int(round(keyframe_s / dt))), dec)
     loop = Loop(model, d, layout, realtime=realtime, session=session, tel_dec=dec)
     try:
         loop.arm()

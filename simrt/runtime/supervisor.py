@@ -1,0 +1,288 @@
+"""``simrt daemon --config config/rigs/<rig>.toml``: the supervisor.
+
+It validates the rig config and builds the model once (bad config fails before anything
+starts), starts the recorder (a Session), then the loop process (spawned: it rebuilds the
+model, checks it is the same bits, arms the loop with its contact workers and reports the
+snapshots' names back), and talks to systemd: READY=1 once the loop is armed, WATCHDOG=1
+at half WATCHDOG_USEC only while the loop's heartbeat advances, STATUS= lines. SIGTERM or
+SIGINT stops the loop cleanly and finishes the recording (exit 0). Any fault (NaN, the
+derailment limit, worker loss or overruns beyond policy, the loop process silent or gone)
+first puts the rig outputs in their safe state, records the event and a final keyframe
+(the loop's close), then exits non-zero.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing as mp
+import signal
+import time
+from pathlib import Path
+from typing import Annotated, Literal
+
+import numpy as np
+from pydantic import Field
+
+from simrt.config import ROOT, ConfigError, _Strict, read_toml, resolve, validate
+from simrt.core import fields as F
+from simrt.runtime import shm
+
+# words of the supervision segment (int64, loop process -> supervisor and back)
+SUP_STATE, SUP_BEAT, SUP_START, SUP_STOP, SUP_REASON = range(5)
+STATES = ["configured", "armed", "running", "stopped", "faulted"]
+EXIT_OK, EXIT_FAULT, EXIT_LOST = 0, 3, 4
+
+
+class RunCfg(_Strict):
+    vehicle: str
+    track: str
+    speed_kmh: Annotated[float, Field(ge=0, le=500)] = 100.0
+    dt: Annotated[float, Field(gt=0, le=2e-3)] = 5e-4
+    method: Literal["rk4", "dopri5"] = "rk4"
+    contact: Literal["table", "online"] = "table"
+    law: str | None = None
+    mu: Annotated[float, Field(gt=0, le=1)] | None = None
+    speed_mode: Literal["state", "prescribed"] = "state"
+    contact_stages: Literal["every", "first"] = "every"
+    disturb_mm: float | None = None
+    brake_bar: Annotated[float, Field(ge=0, le=10)] | None = None
+    duration_s: Annotated[float, Field(gt=0)] | None = None  # None: until stopped
+
+
+class RecordCfg(_Strict):
+    enabled: bool = True
+    dir: str = "out/records"
+    record_dt: Annotated[float, Field(gt=0)] = 0.005
+    contact_dt: Annotated[float, Field(gt=0)] = 0.01
+    keyframe_s: Annotated[float, Field(gt=0)] = 1.0
+
+
+class SafeCfg(_Strict):
+    traction_nm: float = 0.0
+    brake_bar: Annotated[float, Field(ge=0, le=10)] = 5.0
+
+
+class WatchdogCfg(_Strict):
+    heartbeat_timeout_s: Annotated[float, Field(gt=0)] = 1.0
+    status_period_s: Annotated[float, Field(gt=0)] = 1.0
+    arm_timeout_s: Annotated[float, Field(gt=0)] = 300.0
+
+
+class RigCfg(_Strict):
+    name: str
+    run: RunCfg
+    layout: str = "two-core"
+    wait: Literal["spin", "yield"] | None = None
+    mode: Literal["realtime", "afap"] = "realtime"
+    autostart: bool = True
+    record: RecordCfg = RecordCfg()
+    safe: SafeCfg = SafeCfg()
+    watchdog: WatchdogCfg = WatchdogCfg()
+
+
+def load_rig(path) -> RigCfg:
+    """Read and validate a rig TOML; vehicle and track paths resolved and checked."""
+    cfg = validate(RigCfg, path, read_toml(path))
+    run = cfg.run.model_copy(update={"vehicle": str(resolve(path, cfg.run.vehicle)),
+                                     "track": str(resolve(path, cfg.run.track))})
+    for key in ("vehicle", "track"):
+        if not Path(getattr(run, key)).exists():
+            raise ConfigError(f"{path}: run.{key}: file not found: {getattr(cfg.run, key)}")
+    return cfg.model_copy(update={"run": run})
+
+
+def run_params(cfg: RigCfg) -> dict:
+    r = cfg.run
+    return {"vehicle": r.vehicle, "track": r.track, "speed_m_s": r.speed_kmh / 3.6,
+            "dt": r.dt, "method": r.method, "contact": r.contact, "law": r.law, "mu": r.mu,
+            "speed_mode": r.speed_mode, "contact_stages": r.contact_stages,
+            "disturb_mm": r.disturb_mm, "brake_bar": r.brake_bar}
+
+
+def _loop_main(cfg_json, sha, session_spec, queue, sup_name, conn):
+    """The loop process: build, check, arm, report, run until stopped or faulted."""
+    from simrt.record.session import Client
+    from simrt.runtime.loop import Loop, telemetry_index
+    from simrt.runtime.workers import layout_path, load_layout
+    from simrt.sim import from_run
+
+    cfg = RigCfg.model_validate_json(cfg_json)
+    sup = shm.Segment.attach(sup_name, 8, np.int64).array
+    model, d = from_run(run_params(cfg))
+    if model.sha256(d) != sha:
+        conn.send({"error": "the loop process built a different model than the supervisor"})
+        return EXIT_FAULT
+    lay = load_layout(layout_path(cfg.layout))
+    if cfg.wait:
+        lay = lay.model_copy(update={"wait": cfg.wait})
+    client = Client(session_spec, queue) if session_spec else None
+    dt = model.settings["dt"]
+    dec = max(1, round(cfg.record.record_dt / dt))
+    safe = {"traction_nm": cfg.safe.traction_nm, "brake_pa": cfg.safe.brake_bar * 1e5}
+    loop = Loop(model, d, lay, realtime=cfg.mode == "realtime", session=client,
+                tel_dec=dec, rig_safe=safe, derail_stop=True)
+    loop.arm()
+    conn.send({"io": loop.io_spec(), "ctl": loop.ctl.name, "n_ctl": loop.ctl.array.shape[0],
+               "stats": loop.stats()})
+    sup[SUP_STATE] = 1
+    while sup[SUP_START] == 0 and sup[SUP_STOP] == 0:
+        time.sleep(0.01)
+    sup[SUP_STATE] = 2
+    n = round(cfg.run.duration_s / dt) if cfg.run.duration_s else 2**62
+
+    def beat(lp):
+        sup[SUP_BEAT] = int(lp.rts[F.RT_STEPS])
+        return bool(sup[SUP_STOP])
+    idx, _ = telemetry_index(model)
+    try:
+        loop.run(n, idx, dec, on_chunk=beat, chunk=max(dec, round(0.05 / dt)))
+    finally:
+        sup[SUP_BEAT] = int(loop.rts[F.RT_STEPS])
+        faulted = loop.state == "faulted"
+        sup[SUP_REASON] = int(loop.rts[F.RT_REASON])
+        conn.send({"stats": loop.stats(), "events": loop.events})
+        loop.close()
+        if client is not None:
+            client.close()
+        sup[SUP_STATE] = 4 if faulted else 3
+    return EXIT_FAULT if faulted else EXIT_OK
+
+
+def _loop_entry(*args):
+    raise SystemExit(_loop_main(*args))
+
+
+class Supervisor:
+    """One rig's daemon (see the module docstring). ``run()`` returns the exit code."""
+
+    def __init__(self, cfg: RigCfg, env=None, out: Path | None = None):
+        from simrt.runtime.notify import Notifier, Watchdog
+
+        self.cfg, self.env = cfg, env
+        self.notifier = Notifier(env)
+        self.watchdog = Watchdog(self.notifier)
+        self.out = out
+        self.summary: dict = {}
+        self._term = False
+
+    def _on_term(self, signum, frame):
+        self._term = True
+
+    def run(self) -> int:
+        from simrt.record.session import Session, input_names, wheel_names
+        from simrt.runtime.io import IoPort
+        from simrt.runtime.loop import telemetry_index, telemetry_names
+        from simrt.sim import from_run
+
+        cfg = self.cfg
+        model, d = from_run(run_params(cfg))
+        sha = model.sha256(d)
+        session = None
+        rec_path = None
+        if cfg.record.enabled:
+            rec_dir = Path(cfg.record.dir) if self.out is None else self.out
+            rec_dir = rec_dir if rec_dir.is_absolute() else ROOT / rec_dir
+            rec_dir.mkdir(parents=True, exist_ok=True)
+            rec_path = rec_dir / f"{cfg.name}-{time.strftime('%Y%m%dT%H%M%S')}.mcap"
+            _, where = telemetry_index(model)
+            session = Session(rec_path, d.shape[0], telemetry_names(where), input_names(model),
+                              wheel_names(model),
+                              {**run_params(cfg), "dt": cfg.run.dt, "rig": cfg.name,
+                               "record_dt": cfg.record.record_dt, "layout": cfg.layout,
+                               "realtime": cfg.mode == "realtime", "initial_sha256": sha},
+                              {"vehicle.toml": cfg.run.vehicle, "track.toml": cfg.run.track},
+                              max(1, round(cfg.record.keyframe_s / cfg.run.dt)),
+                              max(1, round(cfg.record.contact_dt / cfg.run.dt)))
+        sup_seg = shm.Segment.create("sup", 8, np.int64)
+        sup = sup_seg.array
+        ctx = mp.get_context("spawn")
+        parent, child = ctx.Pipe()
+        proc = ctx.Process(target=_loop_entry, name="simrt-loop", args=(
+            cfg.model_dump_json(), sha, session.client_spec() if session else None,
+            session.queue if session else None, sup_seg.name, child))
+        old = {s: signal.signal(s, self._on_term) for s in (signal.SIGTERM, signal.SIGINT)}
+        code, port, stats, why = EXIT_OK, None, {}, ""
+        try:
+            proc.start()
+            self.notifier.status("arming: building the model, starting contact workers")
+            if not parent.poll(cfg.watchdog.arm_timeout_s):
+                raise RuntimeError(f"the loop process did not arm in "
+                                   f"{cfg.watchdog.arm_timeout_s:g} s")
+            hello = parent.recv()
+            if "error" in hello:
+                raise RuntimeError(hello["error"])
+            port = IoPort.attach(hello["io"])
+            ctl = shm.Segment.attach(hello["ctl"], hello["n_ctl"], np.int64)
+            self.notifier.ready(f"armed: {cfg.name} on layout {cfg.layout}")
+            if cfg.autostart:
+                sup[SUP_START] = 1
+            code, why = self._watch(proc, sup, ctl.array)
+            while parent.poll(0.5):
+                stats = parent.recv()
+        except Exception as e:  # arm failure or a lost loop process: safe state first
+            code, why = EXIT_FAULT, str(e)
+        finally:
+            if code != EXIT_OK:
+                if port is not None:
+                    port.write_rig(True, {"traction_nm": cfg.safe.traction_nm,
+                                          "brake_pa": cfg.safe.brake_bar * 1e5})
+                if session is not None:
+                    session.event(int(sup[SUP_BEAT]), 0.0, "fault", why)
+            self.notifier.stopping()
+            if proc.is_alive():
+                proc.join(10)
+                if proc.is_alive():
+                    proc.kill()
+            if session is not None:
+                self.summary["recording"] = session.close()
+            for s, h in old.items():
+                signal.signal(s, h)
+            sup_state = STATES[int(sup[SUP_STATE])]
+            sup_seg.close()
+        self.summary.update(exit_code=code, reason=why, loop_state=sup_state,
+                            recording_path=str(rec_path) if rec_path else None,
+                            rt=stats.get("stats", {}), events=stats.get("events", []))
+        return code
+
+    def _watch(self, proc, sup, ctl) -> tuple[int, str]:
+        """Until the loop process ends: heartbeat, watchdog, status, SIGTERM."""
+        cfg = self.cfg.watchdog
+        last_beat, last_change = -1, time.monotonic()
+        next_status = 0.0
+        stopping = False
+        while proc.is_alive():
+            time.sleep(0.02)
+            now = time.monotonic()
+            beat = int(sup[SUP_BEAT])
+            if beat != last_beat:
+                last_beat, last_change = beat, now
+            running = sup[SUP_STATE] == 2
+            healthy = not running or now - last_change < cfg.heartbeat_timeout_s
+            self.watchdog.tick(healthy and not stopping, now)
+            if self._term and not stopping:
+                stopping = True
+                sup[SUP_STOP] = 1
+                ctl[F.X_STOP] = 1  # the loop stops after its current step
+                self.notifier.status("stopping (SIGTERM)")
+            if not healthy and not stopping:
+                proc.kill()
+                return EXIT_LOST, (f"loop heartbeat lost for {cfg.heartbeat_timeout_s:g} s "
+                                   f"at step {beat}")
+            if now >= next_status:
+                next_status = now + cfg.status_period_s
+                self.notifier.status(f"{STATES[int(sup[SUP_STATE])]}: step {beat}")
+        proc.join()
+        if proc.exitcode == EXIT_OK:
+            return EXIT_OK, "stopped" if stopping else "done"
+        reasons = {F.END_NAN: "NaN in the state", F.END_OVERRUN: "consecutive overruns",
+                   F.END_LOST: "contact worker lost", F.END_DERAIL: "derailment limit",
+                   F.END_INPUT_LOST: "inputs ring full"}
+        return EXIT_FAULT, reasons.get(int(sup[SUP_REASON]),
+                                       f"loop process exit code {proc.exitcode}")
+
+
+def main(config_path, as_json: bool = True) -> int:
+    sup = Supervisor(load_rig(config_path))
+    code = sup.run()
+    print(json.dumps(sup.summary, indent=2, default=str) if as_json else sup.summary)
+    return code

@@ -1,0 +1,142 @@
+"""The daemon: systemd notify and watchdog, clean stop on SIGTERM, safe state on a fault."""
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+from simrt.record.check import check
+from simrt.record.reader import read
+from simrt.record.replay import replay
+from simrt.runtime.supervisor import EXIT_FAULT, Supervisor, load_rig
+from tests.runtime.conftest import ROOT
+
+
+def _rig(tmp_path, duration="0.3", extra=""):
+    p = tmp_path / "rig.toml"
+    dur = f"duration_s = {duration}\n" if duration else ""
+    p.write_text(f'''name = "test"
+layout = "inline"
+mode = "realtime"
+[run]
+vehicle = "{ROOT}/config/vehicles/single_wheelset.toml"
+track = "{ROOT}/tracks/straight.toml"
+speed_kmh = 36
+{dur}{extra}
+[record]
+dir = "{tmp_path}/rec"
+keyframe_s = 0.1
+[watchdog]
+heartbeat_timeout_s = 2.0
+status_period_s = 0.1
+''')
+    return p
+
+
+def _listen(tmp_path):
+    s = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+    path = str(tmp_path / "notify.sock")
+    s.bind(path)
+    s.setblocking(False)
+    return s, path
+
+
+def _drain(s):
+    out = []
+    while True:
+        try:
+            out.append(s.recv(4096).decode())
+        except BlockingIOError:
+            return out
+
+
+class _Collector(threading.Thread):
+    """Reads the notify socket while the daemon runs (its queue holds few datagrams)."""
+
+    def __init__(self, sock):
+        super().__init__(daemon=True)
+        self.sock, self.msgs, self.done = sock, [], threading.Event()
+
+    def run(self):
+        while not self.done.is_set():
+            self.msgs += _drain(self.sock)
+            time.sleep(0.005)
+        self.msgs += _drain(self.sock)
+
+
+def test_bad_rig_config_names_file_key_and_rule(tmp_path):
+    p = _rig(tmp_path, extra="dt = 0.5")
+    with pytest.raises(Exception, match=r"rig\.toml.*run\.dt"):
+        load_rig(p)
+
+
+def test_notify_watchdog_and_a_verified_recording(tmp_path):
+    sock, path = _listen(tmp_path)
+    env = {"NOTIFY_SOCKET": path, "WATCHDOG_USEC": "100000"}
+    sup = Supervisor(load_rig(_rig(tmp_path)), env=env)
+    col = _Collector(sock)
+    col.start()
+    try:
+        code = sup.run()
+    finally:
+        col.done.set()
+        col.join(5)
+        sock.close()
+    msgs = col.msgs
+    assert code == 0 and sup.summary["loop_state"] == "stopped"
+    assert msgs.count("READY=1\nSTATUS=armed: test on layout inline") == 1
+    assert "WATCHDOG=1" in msgs and msgs[-1] == "STOPPING=1"
+    assert any(m.startswith("STATUS=running") for m in msgs)
+    assert msgs.index("WATCHDOG=1") > [m.startswith("READY=1") for m in msgs].index(True)
+    rec = sup.summary["recording_path"]
+    assert check(rec)["ok"]
+    rep = replay(rec)
+    assert rep["ok"] and rep["compared"]["state"] == 60  # 0.3 s every 5 ms
+
+
+def test_a_fault_puts_the_rig_in_its_safe_state_first(tmp_path):
+    """40 mm off the centre: the derailment limit at once -> safe state, event, exit 3."""
+    sup = Supervisor(load_rig(_rig(tmp_path, extra="disturb_mm = 40")), env={})
+    code = sup.run()
+    assert code == EXIT_FAULT and sup.summary["loop_state"] == "faulted"
+    assert sup.summary["reason"] == "derailment limit"
+    kinds = [e["kind"] for e in read(sup.summary["recording_path"]).topic("/simrt/events")]
+    assert kinds[:2] == ["armed", "running"]
+    assert kinds.index("safe-state") < kinds.index("faulted")  # the rig first
+    assert "fault" in kinds
+    rep = check(sup.summary["recording_path"])
+    assert rep["complete"] and rep["topics"]["/simrt/keyframe"]["messages"] >= 2
+
+
+def test_sigterm_stops_cleanly_and_finishes_the_recording(tmp_path):
+    sock, path = _listen(tmp_path)
+    env = {**os.environ, "NOTIFY_SOCKET": path}
+    p = subprocess.Popen([sys.executable, "-m", "simrt.cli", "daemon", "--config",
+                          str(_rig(tmp_path, duration=None))], env=env, cwd=ROOT,
+                         stdout=subprocess.PIPE, text=True)
+    try:
+        t_end = time.monotonic() + 120
+        msgs = []
+        while not any(m.startswith("READY=1") for m in msgs):
+            assert time.monotonic() < t_end and p.poll() is None, msgs
+            time.sleep(0.05)
+            msgs += _drain(sock)
+        time.sleep(0.5)
+        p.send_signal(signal.SIGTERM)
+        out, _ = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+        sock.close()
+    assert p.returncode == 0
+    summary = json.loads(out)
+    assert summary["reason"] == "stopped" and summary["loop_state"] == "stopped"
+    rec = summary["recording_path"]
+    assert check(rec)["ok"]
+    assert replay(rec)["ok"]
