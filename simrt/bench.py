@@ -251,6 +251,10 @@ def run(what: str, quick: bool = False, duration: float | None = None) -> dict:
         from simrt.runtime.bench import rt
 
         return rt(quick, duration)
+    if what == "hil":
+        from simrt.runtime.bench_hil import hil
+
+        return hil(quick)
     if what == "record":
         from simrt.record.bench import recording
 

@@ -169,7 +169,7 @@ def cmd_run(a) -> int:
             raise SystemExit("simrt run: --track needs a VEHICLE.toml")
         from simrt.scenario import run_scenario
 
-        return run_scenario(a.scenario, a.out)
+        return run_scenario(a.scenario, a.out, no_wsp=a.no_wsp, json_summary=a.json_summary)
     if not a.track:
         raise SystemExit("simrt run: give the track: --track TRACK.toml")
     from simrt import sim
@@ -194,7 +194,7 @@ def cmd_run(a) -> int:
         lay = load_layout(layout_path(a.layout or "inline"))
         if a.wait:
             lay = lay.model_copy(update={"wait": a.wait})
-        files = {"vehicle.toml": a.vehicle, "track.toml": a.track}
+        files = sim.run_files(params)
         r, rts, d, _ = loop.simulate(model, d, lay, duration, realtime=a.mode == "realtime",
                                      record=a.record, meta=params, files=files)
     else:
@@ -272,6 +272,23 @@ def cmd_daemon(a) -> int:
     return daemon(a.config)
 
 
+def cmd_ctl(a) -> int:
+    from hil_bridge.zenoh.client import ctl
+
+    payload = {}
+    if a.command == "set-adhesion":
+        if a.mu is None or a.from_m is None or a.to_m is None:
+            raise SystemExit("simrt ctl set-adhesion: give --mu, --from-m and --to-m")
+        payload = {"mu": a.mu, "from_m": a.from_m, "to_m": a.to_m}
+    elif a.command == "scenario":
+        if not a.name:
+            raise SystemExit("simrt ctl scenario: give --name")
+        payload = {"name": a.name}
+    rep = ctl(a.command, payload, rig=a.rig, connect_port=a.port, timeout_s=a.timeout)
+    _dump(rep)
+    return 0 if rep.get("ok") else 1
+
+
 def cmd_compare(a) -> int:
     from simrt.record.compare import compare, plot, render
 
@@ -316,6 +333,8 @@ def parser() -> argparse.ArgumentParser:
                                                     "laterally by this much (settled)")
     r.add_argument("--brake-bar", type=float, help="brake-cylinder pressure demand (bar)")
     r.add_argument("--json-summary", action="store_true")
+    r.add_argument("--no-wsp", action="store_true",
+                   help="scenario with a WSP ECU: run it without (the wheels lock)")
     r.add_argument("--plot", help="PNG with the time histories")
     r.add_argument("--scenario", default=str(DEFAULT_SCENARIO))
     r.add_argument("--out", default=str(ROOT / "out"))
@@ -339,6 +358,18 @@ def parser() -> argparse.ArgumentParser:
                                        "(systemd Type=notify; see systemd/README.md)")
     dm.add_argument("--config", required=True, help="config/rigs/<rig>.toml")
     dm.set_defaults(fn=cmd_daemon)
+
+    ct = sub.add_parser("ctl", help="commands to a running daemon over zenoh (127.0.0.1)")
+    ct.add_argument("command", choices=["start", "stop", "status", "scenario",
+                                        "set-adhesion"])
+    ct.add_argument("--rig", default="embedded")
+    ct.add_argument("--port", type=int, default=7447, help="the daemon's zenoh port")
+    ct.add_argument("--mu", type=float)
+    ct.add_argument("--from-m", type=float)
+    ct.add_argument("--to-m", type=float)
+    ct.add_argument("--name", help="scenario name")
+    ct.add_argument("--timeout", type=float, default=2.0)
+    ct.set_defaults(fn=cmd_ctl)
 
     rp = sub.add_parser("replay", help="re-run a recording from its parameters and inputs")
     rp.add_argument("file")
@@ -413,7 +444,8 @@ def parser() -> argparse.ArgumentParser:
     v.set_defaults(fn=cmd_validate)
 
     be = sub.add_parser("bench", help="benchmarks (timings), JSON")
-    be.add_argument("what", choices=["geometry", "contact", "step", "rt", "record"])
+    be.add_argument("what", choices=["geometry", "contact", "step", "rt", "record",
+                                               "hil"])
     be.add_argument("--json", action="store_true")
     be.add_argument("--quick", action="store_true", help="fewer repetitions")
     be.add_argument("--duration", type=float,

@@ -49,21 +49,81 @@ class VehicleJob(_Strict):
     dt_s: float = Field(default=5e-4, ge=5e-5, le=1e-3)
 
 
+class HilJob(_Strict):
+    rig: str  # config/rigs/<rig>.toml: the daemon's config, with bridges and ECUs
+
+
 class Scenario(_Strict):
     name: str = ""
-    job: Literal["geometry", "vehicle"]
+    job: Literal["geometry", "vehicle", "hil"]
     geometry: GeometryJob | None = None
     vehicle: VehicleJob | None = None
+    hil: HilJob | None = None
 
 
-def run_scenario(path, out_dir) -> int:
+def run_scenario(path, out_dir, no_wsp: bool = False, json_summary: bool = False) -> int:
     sc = validate(Scenario, path, read_toml(path))
     sub = getattr(sc, sc.job)
     if sub is None:
         raise ConfigError(f"{path}: {sc.job}: section required for job = {sc.job!r}")
     if sc.job == "geometry":
         return geometry_job(sc, path, Path(out_dir) / "geometry")
+    if sc.job == "hil":
+        return hil_job(sc, path, Path(out_dir) / "hil", no_wsp, json_summary)
     return vehicle_job(sc, path, Path(out_dir) / "vehicle")
+
+
+def hil_job(sc: Scenario, path, out: Path, no_wsp: bool, json_summary: bool) -> int:
+    """The daemon on a rig config (loop, workers, recorder, CAN bridge, reference ECUs) to
+    the end of the run; the braking summary and plot from its recording."""
+    from rich.table import Table
+
+    from simrt import braking
+    from simrt.report import console
+    from simrt.runtime.supervisor import Supervisor, load_rig
+
+    cfg = load_rig(resolve(path, sc.hil.rig))
+    if no_wsp:
+        cfg = cfg.model_copy(update={"ecu": cfg.ecu.model_copy(update={"wsp": False})})
+    out.mkdir(parents=True, exist_ok=True)
+    if not json_summary:
+        console.rule(f"[bold]{sc.name or cfg.name}" + (" (no WSP)" if no_wsp else ""))
+    sup = Supervisor(cfg, out=out)
+    code = sup.run()
+    rec = sup.summary.get("recording_path")
+    if rec is None:
+        raise ConfigError(f"{path}: hil: the rig records nothing ([record] enabled = false)")
+    summ = braking.summarise(rec, sup.summary)
+    summ.update(scenario=str(path), wsp=not no_wsp,
+                plot=str(braking.plot(rec, out / ("braking-no-wsp.png" if no_wsp
+                                                 else "braking.png"))))
+    (out / "summary.json").write_text(json.dumps(summ, indent=2, default=str))
+    if json_summary:
+        print(json.dumps(summ, indent=2, default=str))
+        return code
+    rt = summ["rt"]
+    t = Table(title=f"stopping distance {summ['stopping_distance_m']:.1f} m in "
+                    f"{summ['stop_time_s']:.1f} s, exit {code} ({summ['reason']})")
+    for col in ("axle", "max slip", "sliding s", "vented s", "held s"):
+        t.add_column(col, justify="right")
+    for a in summ["axles"]:
+        t.add_row(str(a["axle"] + 1), f"{a['max_slip']:.3f}", f"{a['slide_time_s']:.2f}",
+                  f"{a['vent_time_s']:.2f}", f"{a['hold_time_s']:.2f}")
+    console.print(t)
+    can = summ["can"]
+    console.print(f"CAN: tx {can['tx']}, rx ok {can['rx_ok']}, rejected {can['rx_rejected']},"
+                  f" stale events {can['stale_events']}")
+    if rt.get("lateness_us"):
+        console.print(f"RT ({rt['layout']}): lateness p50/p99/p99.9/max "
+                      f"{_p(rt['lateness_us'])} us, compute {_p(rt['compute_us'])} us, "
+                      f"{rt['overruns']} overruns" + (", DEGRADED" if rt["degraded"] else ""))
+    console.print(f"recording {rec}\nplot and summary in {out}/")
+    return code
+
+
+def _p(d: dict) -> str:
+    return "/".join("-" if d.get(k) is None else f"{d[k]:.0f}"
+                    for k in ("p50", "p99", "p99.9", "max"))
 
 
 def vehicle_job(sc: Scenario, path, out: Path) -> int:

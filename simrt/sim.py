@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import dataclass
 
@@ -26,15 +27,23 @@ class Run:
     status: int
     steps: int
     wall_s: float
+    axle_speed: np.ndarray | None = None  # (n, n_axles) wheel circumferential speed (m/s)
+    slip: np.ndarray | None = None  # (n, n_axles) 1 - omega r0 / V
+    pressure: np.ndarray | None = None  # (n, n_axles) brake cylinder pressure (Pa)
+    wsp: np.ndarray | None = None  # (n, n_axles) WSP command input (0 none, 1 hold, 2 vent)
 
 
 def from_files(vehicle_path, track_path, speed: float, dt: float = 5e-4, method: str = "rk4",
                contact: str = "table", law: str | None = None, mu: float | None = None,
                speed_mode: str = "state",
-               contact_stages: str = "every") -> tuple[Model, np.ndarray]:
+               contact_stages: str = "every",
+               adhesion: dict | None = None,
+               zones: list | None = None) -> tuple[Model, np.ndarray]:
     """Model and initial Data of a vehicle TOML on a track TOML (speed m/s).
 
-    law: a law or preset name replacing the vehicle's (its friction kept unless mu is given).
+    law: a law or preset name replacing the vehicle's (its friction kept unless mu is given);
+    adhesion: contact-law fields set on top (e.g. ``adh_mu_low``, ``adh_e_rec_j``);
+    zones: low-adhesion zones ({from_m, to_m}) added to the track's.
     """
     from simrt.contact import ContactLaw
     from simrt.model import build
@@ -43,8 +52,15 @@ def from_files(vehicle_path, track_path, speed: float, dt: float = 5e-4, method:
 
     veh = load_vehicle(vehicle_path)
     track, tcfg = load_track(track_path)
+    if zones:
+        from simrt.tracks import Zone, build_track
+
+        tcfg = tcfg.model_copy(update={"low_adhesion": list(tcfg.low_adhesion)
+                                       + [Zone(**z) for z in zones]})
+        track = build_track(tcfg, track_path)
     base = veh.cfg.contact
     extra = {"mu0": mu} if mu is not None else {}
+    extra.update(adhesion or {})
     if law is not None:
         keep = {k: v for k, v in base.model_dump().items()
                 if k in ("damping_ns_m", "v_reg_m_s", "shear_modulus_pa", "poisson")}
@@ -59,7 +75,8 @@ def from_files(vehicle_path, track_path, speed: float, dt: float = 5e-4, method:
 
 
 RUN_KEYS = ("vehicle", "track", "speed_m_s", "dt", "method", "contact", "law", "mu",
-            "speed_mode", "contact_stages", "disturb_mm", "brake_bar")
+            "speed_mode", "contact_stages", "disturb_mm", "brake_bar", "adh_mu_low",
+            "adh_e_rec_j", "low_adhesion")
 
 
 def from_run(p: dict) -> tuple[Model, np.ndarray]:
@@ -77,7 +94,10 @@ def from_run(p: dict) -> tuple[Model, np.ndarray]:
     model, d = from_files(p["vehicle"], p["track"], num("speed_m_s"), dt=num("dt"),
                           method=txt("method", "rk4"), contact=txt("contact", "table"),
                           law=txt("law"), mu=num("mu"), speed_mode=txt("speed_mode", "state"),
-                          contact_stages=txt("contact_stages", "every"))
+                          contact_stages=txt("contact_stages", "every"),
+                          adhesion={k: num(k) for k in ("adh_mu_low", "adh_e_rec_j")
+                                    if num(k) is not None},
+                          zones=json.loads(txt("low_adhesion", "[]")))
     if num("disturb_mm"):
         from simrt.model import disturb
 
@@ -85,6 +105,35 @@ def from_run(p: dict) -> tuple[Model, np.ndarray]:
     if num("brake_bar"):
         model.layout.view(d, "in_global")[0, F.GI_BRAKE_DEMAND] = num("brake_bar") * 1e5
     return model, d
+
+
+def run_files(p: dict) -> dict[str, str]:
+    """Every file a run's model is built from (name -> path), for a recording's attachments:
+    the vehicle and track TOMLs, the wheel-rail TOMLs and their profiles, irregularity CSVs."""
+    from simrt.config import read_toml, resolve
+
+    out = {"vehicle.toml": str(p["vehicle"]), "track.toml": str(p["track"])}
+    veh = read_toml(p["vehicle"])
+    wrs = [veh["wheelrail"]] if "wheelrail" in veh else []
+    wrs += [w["wheelrail"] for w in veh.get("wheelsets", []) if "wheelrail" in w]
+    for rel in dict.fromkeys(wrs):
+        wr_path = resolve(p["vehicle"], rel)
+        out[f"wheelrail/{wr_path.name}"] = str(wr_path)
+        wr = read_toml(wr_path)
+        for key in ("wheel", "wheel_right", "rail"):
+            if key in wr and "profile" in wr[key]:
+                prof = resolve(wr_path, wr[key]["profile"])
+                out[f"profiles/{prof.name}"] = str(prof)
+    for sec in read_toml(p["track"]).get("section", []):
+        if "wheelrail" in sec:
+            wr_path = resolve(p["track"], sec["wheelrail"])
+            out[f"wheelrail/{wr_path.name}"] = str(wr_path)
+    irr = read_toml(p["track"]).get("irregularities", {})
+    for rel in irr.values():
+        if isinstance(rel, str) and rel.endswith(".csv"):
+            f = resolve(p["track"], rel)
+            out[f"irregularities/{f.name}"] = str(f)
+    return out
 
 
 def time_to_end(model: Model, d: np.ndarray, margin_m: float = 5.0) -> float:

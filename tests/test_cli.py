@@ -84,8 +84,9 @@ def test_bench_geometry_json(capsys):
         assert out[k] > 0
 
 
-def test_run_default_scenario(capsys, tmp_path):
-    assert main(["run", "--out", str(tmp_path)]) == 0
+def test_run_vehicle_scenario(capsys, tmp_path):
+    sc = ROOT / "config" / "scenarios" / "vehicle_curving.toml"
+    assert main(["run", "--scenario", str(sc), "--out", str(tmp_path)]) == 0
     summary = json.loads((tmp_path / "vehicle" / "summary.json").read_text())
     assert summary["status"] & 1 == 0 and summary["sim_time_s"] == pytest.approx(12.0)
     outer = [w["Q_mean_N"] for w in summary["wheels"] if w["wheel"].endswith("right")]

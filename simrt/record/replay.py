@@ -28,7 +28,7 @@ def replay(path) -> dict:
     """The verification report: ok, counts, the first difference (step, topic, field)."""
     from simrt.record.session import input_names
     from simrt.runtime.loop import telemetry_index, telemetry_names
-    from simrt.sim import from_run
+    from simrt.sim import from_run, run_files
 
     rec = read(path)
     rep = {"path": str(path), "ok": False, "complete": rec.complete, "compared": {},
@@ -37,16 +37,21 @@ def replay(path) -> dict:
     if meta is None:
         rep["notes"].append("no run metadata: not a simrt run recording")
         return rep
-    for name, key in (("vehicle.toml", "vehicle"), ("track.toml", "track")):
+    files = run_files(meta)
+    for name, path_now in files.items():  # every file the model is built from, unchanged
         att = rec.attachments.get(name)
         if att is None:
             rep["notes"].append(f"attachment {name} missing")
             return rep
-        now = hashlib.sha256(Path(meta[key]).read_bytes()).hexdigest()
+        if not att.ok:
+            rep["notes"].append(f"attachment {name}: its hash does not match the recorded one")
+            return rep
+        now = hashlib.sha256(Path(path_now).read_bytes()).hexdigest()
         if now != att.sha256:
-            rep["notes"].append(f"{meta[key]} changed since the recording (sha256 {now[:12]} "
+            rep["notes"].append(f"{path_now} changed since the recording (sha256 {now[:12]} "
                                 f"vs recorded {att.sha256[:12]})")
             return rep
+    rep["files_checked"] = len(files)
     model, d = from_run(meta)
     if model.sha256(d) != meta.get("initial_sha256"):
         rep["first_difference"] = {"step": int(d[1]), "topic": "initial state",

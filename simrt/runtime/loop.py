@@ -413,7 +413,7 @@ class Loop:
                 "compute_us": {**percentiles(self.hc), "max": r[F.RT_COMPUTE_MAX_NS] / 1e3},
                 "lateness_us": {**percentiles(self.hl), "max": r[F.RT_LATE_MAX_NS] / 1e3},
                 "overruns": int(r[F.RT_OVERRUNS]), "missed_periods": int(r[F.RT_MISSED]),
-                "input_busy": int(r[F.RT_INPUT_BUSY]),
+                "input_busy": int(r[F.RT_INPUT_BUSY]), "status": int(r[F.RT_STATUS]),
                 "worst_consecutive_overruns": int(r[F.RT_WORST_CONSECUTIVE]),
                 "degraded": bool(lost), "lost_workers": lost,
                 "workers": len(self.layout.workers), "state": self.state,
@@ -476,6 +476,13 @@ def telemetry_index(model: Model) -> tuple[np.ndarray, dict]:
             "y": [wo + k * F.N_WHEEL_OUT + F.WO_Y for k in range(nwh)],
             "yq": [wo + k * F.N_WHEEL_OUT + F.WO_YQ for k in range(nwh)],
             "cb_ay": [vo + F.VO_CB_AY]}
+    ao, ai = lay.blocks["out_axle"].offset, lay.blocks["in_axle"].offset
+    na = ws.shape[0]
+    cols.update(
+        axle_speed=[ao + k * F.N_AXLE_OUT + F.AO_SPEED for k in range(na)],
+        slip=[ao + k * F.N_AXLE_OUT + F.AO_SLIP for k in range(na)],
+        pressure=[ao + k * F.N_AXLE_OUT + F.AO_PRESSURE for k in range(na)],
+        wsp=[ai + k * F.N_AXLE_IN + F.AI_WSP for k in range(na)])
     idx, where, at = [], {}, 0
     for name, c in cols.items():
         idx += c
@@ -534,7 +541,7 @@ def simulate(model: Model, d: np.ndarray, layout: LayoutCfg, duration: float,
         rec_info = session.close() if session is not None else None
     if rec_info is not None:
         stats["recording"] = rec_info
-    sig = {k: (tel[:, s] if k in ("ws_y", "ws_yaw", "q", "y", "yq") else tel[:, s.start])
+    sig = {k: (tel[:, s] if k not in ("t", "s", "v", "cb_ay") else tel[:, s.start])
            for k, s in where.items()}
     run = Run(**sig, status=int(loop.rts[F.RT_STATUS]), steps=int(loop.rts[F.RT_STEPS]),
               wall_s=wall)

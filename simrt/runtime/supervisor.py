@@ -26,6 +26,7 @@ from pydantic import Field
 from simrt.config import ROOT, ConfigError, _Strict, read_toml, resolve, validate
 from simrt.core import fields as F
 from simrt.runtime import shm
+from simrt.runtime.bridges import Bridges, CanCfg, EcuCfg, ZenohCfg
 
 # words of the supervision segment (int64, loop process -> supervisor and back)
 SUP_STATE, SUP_BEAT, SUP_START, SUP_STOP, SUP_REASON = range(5)
@@ -47,6 +48,10 @@ class RunCfg(_Strict):
     disturb_mm: float | None = None
     brake_bar: Annotated[float, Field(ge=0, le=10)] | None = None
     duration_s: Annotated[float, Field(gt=0)] | None = None  # None: until stopped
+    stop_below_m_s: Annotated[float, Field(ge=0)] | None = None  # end once this slow
+    adh_mu_low: Annotated[float, Field(gt=0, le=1)] | None = None  # low-adhesion zones
+    adh_e_rec_j: Annotated[float, Field(ge=0)] | None = None
+    low_adhesion: list[dict[str, float]] = []  # zones added to the track's (from_m, to_m)
 
 
 class RecordCfg(_Strict):
@@ -78,6 +83,9 @@ class RigCfg(_Strict):
     record: RecordCfg = RecordCfg()
     safe: SafeCfg = SafeCfg()
     watchdog: WatchdogCfg = WatchdogCfg()
+    can: CanCfg = CanCfg()
+    ecu: EcuCfg = EcuCfg()
+    zenoh: ZenohCfg = ZenohCfg()
 
 
 def load_rig(path) -> RigCfg:
@@ -96,7 +104,9 @@ def run_params(cfg: RigCfg) -> dict:
     return {"vehicle": r.vehicle, "track": r.track, "speed_m_s": r.speed_kmh / 3.6,
             "dt": r.dt, "method": r.method, "contact": r.contact, "law": r.law, "mu": r.mu,
             "speed_mode": r.speed_mode, "contact_stages": r.contact_stages,
-            "disturb_mm": r.disturb_mm, "brake_bar": r.brake_bar}
+            "disturb_mm": r.disturb_mm, "brake_bar": r.brake_bar, "adh_mu_low": r.adh_mu_low,
+            "adh_e_rec_j": r.adh_e_rec_j,
+            "low_adhesion": json.dumps(r.low_adhesion) if r.low_adhesion else None}
 
 
 def _loop_main(cfg_json, sha, session_spec, queue, sup_name, conn):
@@ -127,11 +137,24 @@ def _loop_main(cfg_json, sha, session_spec, queue, sup_name, conn):
     sup[SUP_STATE] = 1
     while sup[SUP_START] == 0 and sup[SUP_STOP] == 0:
         time.sleep(0.01)
+    if sup[SUP_START] == 0:  # stopped while armed (a re-arm): close without running
+        conn.send({"stats": loop.stats(), "events": loop.events})
+        loop.close()
+        if client is not None:
+            client.close()
+        sup[SUP_STATE] = 3
+        return EXIT_OK
     sup[SUP_STATE] = 2
     n = round(cfg.run.duration_s / dt) if cfg.run.duration_s else 2**62
 
+    slow = cfg.run.stop_below_m_s
+    v_at = model.layout.blocks["out_veh"].offset + F.VO_V
+
     def beat(lp):
         sup[SUP_BEAT] = int(lp.rts[F.RT_STEPS])
+        if slow is not None and lp.d[v_at] < slow:
+            lp._event("scenario", f"speed below {slow:g} m/s: end of run")
+            return True
         return bool(sup[SUP_STOP])
     idx, _ = telemetry_index(model)
     try:
@@ -164,18 +187,31 @@ class Supervisor:
         self.out = out
         self.summary: dict = {}
         self._term = False
+        self._rearm = None
 
     def _on_term(self, signum, frame):
         self._term = True
 
     def run(self) -> int:
+        """Run the rig; a model change while armed (``scenario``, ``set-adhesion``) re-arms
+        with the new config (a new loop process and recording)."""
+        while True:
+            self._rearm = None
+            code = self._run_once()
+            if self._rearm is None or code != EXIT_OK:
+                return code
+            self.summary.setdefault("rearms", []).append(self.summary.get("recording_path"))
+            self.cfg = self._rearm
+
+    def _run_once(self) -> int:
         from simrt.record.session import Session, input_names, wheel_names
         from simrt.runtime.io import IoPort
         from simrt.runtime.loop import telemetry_index, telemetry_names
-        from simrt.sim import from_run
+        from simrt.sim import from_run, run_files
 
         cfg = self.cfg
         model, d = from_run(run_params(cfg))
+        self.mu0 = model.law.mu0
         sha = model.sha256(d)
         session = None
         rec_path = None
@@ -190,7 +226,7 @@ class Supervisor:
                               {**run_params(cfg), "dt": cfg.run.dt, "rig": cfg.name,
                                "record_dt": cfg.record.record_dt, "layout": cfg.layout,
                                "realtime": cfg.mode == "realtime", "initial_sha256": sha},
-                              {"vehicle.toml": cfg.run.vehicle, "track.toml": cfg.run.track},
+                              run_files(run_params(cfg)),
                               max(1, round(cfg.record.keyframe_s / cfg.run.dt)),
                               max(1, round(cfg.record.contact_dt / cfg.run.dt)))
         sup_seg = shm.Segment.create("sup", 8, np.int64)
@@ -213,6 +249,14 @@ class Supervisor:
                 raise RuntimeError(hello["error"])
             port = IoPort.attach(hello["io"])
             ctl = shm.Segment.attach(hello["ctl"], hello["n_ctl"], np.int64)
+            self._sup, self._ctl = sup, ctl.array
+            import tempfile
+
+            self._tmp = tempfile.TemporaryDirectory(prefix="simrt-daemon-")
+            bridges = Bridges(cfg.can, cfg.ecu, cfg.zenoh, cfg.name, port.n_axles, hello["io"],
+                              Path(self._tmp.name), self, port)
+            self.bridges = bridges
+            bridges.start()
             self.notifier.ready(f"armed: {cfg.name} on layout {cfg.layout}")
             if cfg.autostart:
                 sup[SUP_START] = 1
@@ -222,6 +266,17 @@ class Supervisor:
         except Exception as e:  # arm failure or a lost loop process: safe state first
             code, why = EXIT_FAULT, str(e)
         finally:
+            bridges = getattr(self, "bridges", None)
+            if code != EXIT_OK and port is not None:  # the rig first, then the bridges go
+                port.write_rig(True, {"traction_nm": cfg.safe.traction_nm,
+                                      "brake_pa": cfg.safe.brake_bar * 1e5})
+                time.sleep(0.05)  # a bridge cycle or two to apply it
+            if bridges is not None:
+                self.summary["bridges"] = bridges.stop()
+                if session is not None:
+                    for name, res in self.summary["bridges"].items():
+                        session.event(int(sup[SUP_BEAT]), 0.0, f"bridge-{name}",
+                                      json.dumps(res, default=str)[:4000])
             if code != EXIT_OK:
                 if port is not None:
                     port.write_rig(True, {"traction_nm": cfg.safe.traction_nm,
@@ -259,11 +314,21 @@ class Supervisor:
             running = sup[SUP_STATE] == 2
             healthy = not running or now - last_change < cfg.heartbeat_timeout_s
             self.watchdog.tick(healthy and not stopping, now)
+            if self._rearm is not None and not stopping and sup[SUP_STATE] == 1:
+                stopping = True
+                sup[SUP_STOP] = 1  # the armed loop process closes without running
+                self.notifier.status("re-arming with a changed model")
             if self._term and not stopping:
                 stopping = True
                 sup[SUP_STOP] = 1
                 ctl[F.X_STOP] = 1  # the loop stops after its current step
                 self.notifier.status("stopping (SIGTERM)")
+            gone = self.bridges.lost() if getattr(self, "bridges", None) else None
+            if gone and not stopping:
+                sup[SUP_STOP] = 1
+                ctl[F.X_STOP] = 1
+                proc.join(10)
+                return EXIT_FAULT, f"bridge loss: {gone}"
             if not healthy and not stopping:
                 proc.kill()
                 return EXIT_LOST, (f"loop heartbeat lost for {cfg.heartbeat_timeout_s:g} s "
@@ -273,12 +338,67 @@ class Supervisor:
                 self.notifier.status(f"{STATES[int(sup[SUP_STATE])]}: step {beat}")
         proc.join()
         if proc.exitcode == EXIT_OK:
+            if self._rearm is not None:
+                return EXIT_OK, "re-arm"
             return EXIT_OK, "stopped" if stopping else "done"
         reasons = {F.END_NAN: "NaN in the state", F.END_OVERRUN: "consecutive overruns",
                    F.END_LOST: "contact worker lost", F.END_DERAIL: "derailment limit",
                    F.END_INPUT_LOST: "inputs ring full"}
         return EXIT_FAULT, reasons.get(int(sup[SUP_REASON]),
                                        f"loop process exit code {proc.exitcode}")
+
+
+    # the zenoh bridge's command handler (called from its thread)
+    def start(self):
+        sup = self._sup
+        if STATES[int(sup[SUP_STATE])] != "armed":
+            return False, f"start: the loop is {STATES[int(sup[SUP_STATE])]}, not armed"
+        sup[SUP_START] = 1
+        return True, "starting"
+
+    def stop(self):
+        self._term = True
+        return True, "stopping"
+
+    def status(self) -> dict:
+        sup = self._sup
+        return {"state": STATES[int(sup[SUP_STATE])], "steps": int(sup[SUP_BEAT]),
+                "rig": self.cfg.name, "layout": self.cfg.layout, "mode": self.cfg.mode}
+
+    def _armed(self, what: str):
+        state = STATES[int(self._sup[SUP_STATE])]
+        if state != "armed" or self._rearm is not None:
+            return f"{what}: the model changes only while armed, the loop is {state}"
+        return None
+
+    def scenario(self, name: str):
+        """Another rig config's [run] section (config/rigs/<name>.toml), re-armed."""
+        if err := self._armed("scenario"):
+            return False, err
+        path = ROOT / "config" / "rigs" / f"{name}.toml"
+        if not name.replace("-", "").replace("_", "").isalnum() or not path.exists():
+            return False, f"scenario: no rig config {name!r} in config/rigs/"
+        try:
+            run = load_rig(path).run
+        except ConfigError as e:
+            return False, f"scenario: {e}"
+        self._rearm = self.cfg.model_copy(update={"run": run})
+        return True, f"re-arming with the run of {path.name}"
+
+    def set_adhesion(self, mu: float, from_m: float, to_m: float):
+        """A low-adhesion zone (friction mu at its start, recovering), re-armed."""
+        if err := self._armed("set-adhesion"):
+            return False, err
+        r = self.cfg.run
+        zones = [*r.low_adhesion, {"from_m": from_m, "to_m": to_m}]
+        run = r.model_copy(update={"low_adhesion": zones,
+                                   "adh_mu_low": min(1.0, mu / self.mu0)})
+        self._rearm = self.cfg.model_copy(update={"run": run})
+        return True, (f"re-arming with a low-adhesion zone {from_m:g}-{to_m:g} m (mu {mu:g} "
+                      f"at its start)")
+
+    def rt_stats(self) -> dict:
+        return {"steps": int(self._sup[SUP_BEAT])}
 
 
 def main(config_path, as_json: bool = True) -> int:

@@ -8,13 +8,13 @@ from simrt.record.reader import read
 from simrt.record.replay import replay
 from simrt.record.writer import Recorder
 from simrt.runtime import loop as L
-from simrt.sim import from_run
+from simrt.sim import from_run, run_files
 from tests.runtime.conftest import ROOT, layout
 
 PARAMS = {"vehicle": str(ROOT / "config" / "vehicles" / "single_wheelset.toml"),
           "track": str(ROOT / "tracks" / "straight.toml"), "speed_m_s": 10.0, "dt": 5e-4,
           "contact": "table"}
-FILES = {"vehicle.toml": PARAMS["vehicle"], "track.toml": PARAMS["track"]}
+FILES = run_files(PARAMS)
 
 
 @pytest.fixture(scope="module")
@@ -51,6 +51,7 @@ def test_replay_verifies_bit_for_bit(recorded):
     assert rep["ok"], rep
     assert rep["compared"] == {"state": 40, "keyframe": 5, "inputs": 1}  # 5 distinct steps
     assert rep["steps"] == 400
+    assert rep["files_checked"] == 5  # vehicle, track, wheel-rail file, two profiles
 
 
 def test_a_changed_value_is_the_first_difference(recorded, tmp_path):

@@ -1,0 +1,227 @@
+"""``simrt bench hil``: the bridges' latency and throughput, and the loop with them running.
+
+- CAN round trip in steps: a stand-in loop publishes a step counter in axle 1's speed every
+  step (2 kHz); an echo ECU on the bus answers each new speed with a vent command on
+  axle 1 (odd speeds) or none (even); the steps between the output that carried a value
+  and the input step that saw its answer are the bridge path's latency (TX period, bus,
+  ECU, RX cycle), what a WSP loop pays on top of the ECU's own reaction.
+- CAN frames/s: valid WSP_Valves frames (counter, CRC) sent as fast as the bus takes them.
+- zenoh command round trip: ``status`` queries to a bridge, ms.
+- The loop's lateness without and with the bridges (CAN bridge, reference ECU, zenoh): the
+  same rig run twice in one call.
+"""
+
+from __future__ import annotations
+
+import socket
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import can
+import numpy as np
+
+from simrt.runtime import shm
+from simrt.runtime.io import IO_OUT, N_LOCK, IoPort
+
+
+def _port():
+    rig = ["traction_nm", "brake_pa"]
+    io = np.zeros(IoPort.size(4, rig))
+    lock = np.zeros(N_LOCK, np.int64)
+    return IoPort(io, lock, 4, rig)
+
+
+def _publish(port, values: dict):
+    o = 2 * port.n_in
+    buf = np.array([values.get(n, 0.0) for n in port.outputs])
+    shm.seq_write(port.lock, IO_OUT, port.io[o:o + port.n_out], buf)
+
+
+def _echo(url, stop):
+    """An ECU that answers each new AxleSpeed1 (km/h) with vent (odd) or none (even)."""
+    from hil_bridge.can.codec import Codec
+
+    bus = can.Bus(interface="remote", channel=url)
+    codec = Codec()
+    last = None
+    try:
+        while not stop.is_set():
+            msg = bus.recv(0.05)
+            if msg is None:
+                continue
+            dec = codec.decode(msg, time.monotonic())
+            if dec is None or dec.name != "SIM_AxleSpeeds12":
+                continue
+            v = round(dec.values["AxleSpeed1"] * 100)
+            if v != last:
+                last = v
+                bus.send(codec.encode("WSP_Valves", {"Valve1": 2 if v % 2 else 0, "Valve2": 0,
+                                                     "Valve3": 0, "Valve4": 0}))
+    finally:
+        bus.shutdown()
+
+
+def can_latency(seconds: float = 5.0) -> dict:
+    from hil_bridge.can.bridge import CanBridge
+    from hil_bridge.can.remote import start_server
+
+    port = _port()
+    server = start_server("bench", 0)
+    stop = threading.Event()
+    echo = threading.Thread(target=_echo, args=(server.url, stop), daemon=True)
+    echo.start()
+    bridge = CanBridge(port, server.bus_config(), axles=4)
+    th = threading.Thread(target=bridge.run, args=(stop,), daemon=True)
+    th.start()
+    lat, sent = [], {}
+    period = 5e-4
+    t0 = time.monotonic()
+    step, value, last_wsp = 0, 0, 0.0
+    try:
+        while time.monotonic() - t0 < seconds:
+            step += 1
+            if step % 100 == 0:  # a new value every 50 ms (the answer must arrive first)
+                value += 1
+                sent[value % 2] = step
+            _publish(port, {"step": step, "axle0.speed": value / 3.6 / 100.0, "v": 30.0})
+            wsp = port.read_inputs()["axle0.wsp"]
+            if wsp != last_wsp:
+                lat.append(step - sent[1 if wsp == 2 else 0])
+                last_wsp = wsp
+            time.sleep(max(0.0, t0 + step * period - time.monotonic()))
+    finally:
+        stop.set()
+        th.join(5)
+        echo.join(5)
+        stats = bridge.stats()
+        bridge.close()
+        server.stop()
+    lat = np.array(lat[1:] or [np.nan])
+    return {"steps_median": float(np.median(lat)), "steps_p99": float(np.percentile(lat, 99)),
+            "ms_median": float(np.median(lat)) * period * 1e3, "samples": int(lat.size),
+            "bridge_tx_period_ms": 10.0, "bridge_rx_ok": stats["rx_ok"]}
+
+
+def can_throughput(seconds: float = 3.0) -> dict:
+    from hil_bridge.can.bridge import CanBridge
+    from hil_bridge.can.codec import Codec
+    from hil_bridge.can.remote import start_server
+
+    port = _port()
+    server = start_server("flood", 0)
+    stop = threading.Event()
+    bridge = CanBridge(port, server.bus_config(), axles=4, startup_grace_s=60)
+    th = threading.Thread(target=bridge.run, args=(stop,), daemon=True)
+    th.start()
+    bus = can.Bus(interface="remote", channel=server.url)
+    codec = Codec()
+    n = 0
+    t0 = time.monotonic()
+    try:
+        while time.monotonic() - t0 < seconds:
+            bus.send(codec.encode("WSP_Valves", {"Valve1": 0, "Valve2": 0, "Valve3": 0,
+                                                 "Valve4": 0}))
+            n += 1
+        time.sleep(0.5)
+    finally:
+        stop.set()
+        th.join(5)
+        stats = bridge.stats()
+        bridge.close()
+        bus.shutdown()
+        server.stop()
+    return {"sent_per_s": round(n / seconds), "received_ok_per_s": round(stats["rx_ok"] / seconds),
+            "rejected": {k: v for k, v in stats["rx_rejected"].items() if v},
+            "note": "python-can-remote on loopback: the bus, not the bridge, may be the limit"}
+
+
+def zenoh_round_trip(n: int = 200) -> dict:
+    from hil_bridge.zenoh.bridge import ZenohBridge
+    from hil_bridge.zenoh.client import Client
+    from hil_bridge.zenoh.config import local_config
+
+    class _H:
+        def start(self):
+            return True, "ok"
+
+        def stop(self):
+            return True, "ok"
+
+        def status(self):
+            return {"state": "running"}
+
+        def scenario(self, name):
+            return False, "no"
+
+        def set_adhesion(self, mu, a, b):
+            return False, "no"
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        zport = s.getsockname()[1]
+    br = ZenohBridge(local_config(zport), "bench", None, _H())
+    br.start()
+    ms = []
+    try:
+        cl = None
+        for _ in range(50):
+            try:
+                cl = Client(zport)
+                break
+            except Exception:
+                time.sleep(0.1)
+        for _ in range(n):
+            t = time.perf_counter()
+            cl.ctl("status", {}, rig="bench")
+            ms.append((time.perf_counter() - t) * 1e3)
+        cl.close()
+    finally:
+        br.close()
+    a = np.array(ms[5:])
+    return {"median_ms": round(float(np.median(a)), 3),
+            "p99_ms": round(float(np.percentile(a, 99)), 3), "n": n}
+
+
+def loop_with_bridges(seconds: float = 10.0) -> dict:
+    """The same rig (Manchester wagon, table contact, two-core, 2 kHz) without and with the
+    CAN bridge, the reference ECU and the zenoh bridge."""
+    from simrt.config import ROOT
+    from simrt.runtime.supervisor import Supervisor, load_rig
+
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        base = load_rig(ROOT / "config" / "rigs" / "embedded.toml")
+        run = base.run.model_copy(update={"duration_s": seconds, "stop_below_m_s": None})
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            zport = s.getsockname()[1]
+        for name, on in (("without", False), ("with", True)):
+            cfg = base.model_copy(update={
+                "run": run, "record": base.record.model_copy(update={"dir": tmp}),
+                "can": base.can.model_copy(update={"enabled": on}),
+                "ecu": base.ecu.model_copy(update={"wsp": on}),
+                "zenoh": base.zenoh.model_copy(update={"enabled": on,
+                                                       "listen_port": zport})})
+            sup = Supervisor(cfg, env={}, out=Path(tmp))
+            sup.run()
+            rt = sup.summary["rt"]
+            out[name] = {"lateness_us": rt.get("lateness_us"), "compute_us": rt.get("compute_us"),
+                         "overruns": rt.get("overruns"), "steps": rt.get("steps")}
+    return out
+
+
+def hil(quick: bool = False) -> dict:
+    sec = 3.0 if quick else 10.0
+    res = {"can_round_trip": can_latency(2.0 if quick else 5.0),
+           "can_throughput": can_throughput(1.0 if quick else 3.0),
+           "zenoh_command": zenoh_round_trip(50 if quick else 200),
+           "loop_lateness": loop_with_bridges(sec)}
+    w, wo = res["loop_lateness"]["with"], res["loop_lateness"]["without"]
+    res["goal"] = "the loop's lateness percentiles unchanged (within noise) with the bridges"
+    res["lateness_p50_ratio"] = (round(w["lateness_us"]["p50"] / wo["lateness_us"]["p50"], 2)
+                                 if w["lateness_us"] and wo["lateness_us"] else None)
+    res["lateness_p99_ratio"] = (round(w["lateness_us"]["p99"] / wo["lateness_us"]["p99"], 2)
+                                 if w["lateness_us"] and wo["lateness_us"] else None)
+    return res

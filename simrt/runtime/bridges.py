@@ -1,0 +1,127 @@
+"""The daemon's bridges: the CAN bridge and reference ECUs (own processes) and the zenoh
+bridge (a thread of the supervisor, non-RT), started once the loop is armed.
+
+On one host the CAN processes share a bus through a python-can-remote server bound to
+127.0.0.1 (a thread of the supervisor, backed by a ``virtual`` channel); on a rig the
+bridge opens ``socketcan`` (``[can] interface = "socketcan"``, ``channel = "can0"``) and the
+ECUs under test are real.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Annotated, Literal
+
+from pydantic import Field
+
+from simrt.config import ROOT, _Strict
+
+
+class CanCfg(_Strict):
+    enabled: bool = False
+    interface: Literal["remote", "socketcan", "virtual"] = "remote"
+    channel: str = "simrt"  # remote: the server's virtual channel; socketcan: can0
+    port: Annotated[int, Field(ge=0, lt=65536)] = 0  # remote: 0 picks a free port
+    inputs: list[Literal["wsp", "traction", "pressure"]] = ["wsp"]
+    tx_period_s: Annotated[float, Field(gt=0, le=1)] = 0.01
+
+
+class EcuCfg(_Strict):
+    wsp: bool = False  # start the reference WSP ECU (the embedded default; rigs: real ECUs)
+
+
+class ZenohCfg(_Strict):
+    enabled: bool = False
+    listen_port: Annotated[int, Field(gt=0, lt=65536)] = 7447
+    telemetry_hz: Annotated[float, Field(gt=0, le=1000)] = 50.0
+    setpoint_hz: Annotated[float, Field(gt=0, le=1000)] = 100.0
+
+
+class Bridges:
+    """Start, watch and stop the bridge processes and threads of one daemon."""
+
+    def __init__(self, can: CanCfg, ecu: EcuCfg, zen: ZenohCfg, rig: str, n_axles: int,
+                 io_spec: dict, workdir: Path, handler, port):
+        self.can, self.ecu, self.zen, self.rig = can, ecu, zen, rig
+        self.n_axles, self.io_spec, self.workdir = n_axles, io_spec, Path(workdir)
+        self.handler, self.port = handler, port
+        self.server = self.bridge = self.ecu_proc = self.zenoh = None
+        self.results: dict = {}
+
+    def _bus_args(self) -> list[str]:
+        if self.can.interface == "remote":
+            return ["--interface", "remote", "--channel", self.server.url]
+        return ["--interface", self.can.interface, "--channel", self.can.channel]
+
+    def start(self) -> None:
+        if self.can.enabled:
+            if self.can.interface == "remote":
+                from hil_bridge.can.remote import start_server
+
+                self.server = start_server(self.can.channel, self.can.port)
+            spec = self.workdir / "io_spec.json"
+            spec.write_text(json.dumps(self.io_spec))
+            bus = self._bus_args()
+            if self.can.interface == "remote":
+                bus = ["--interface", "remote", "--host", "127.0.0.1", "--port",
+                       str(self.server.port), "--channel", self.can.channel]
+            self.bridge = self._spawn(["-m", "hil_bridge.can.bridge", "--spec", str(spec),
+                                       *bus, "--axles", str(self.n_axles), "--inputs",
+                                       ",".join(self.can.inputs), "--tx-period",
+                                       str(self.can.tx_period_s)])
+            if self.ecu.wsp:
+                self.ecu_proc = self._spawn(["-m", "hil_bridge.can.ecu.run", *self._bus_args(),
+                                             "--axles", str(self.n_axles)])
+        if self.zen.enabled:
+            from hil_bridge.zenoh.bridge import ZenohBridge
+            from hil_bridge.zenoh.config import local_config
+
+            self.zenoh = ZenohBridge(local_config(self.zen.listen_port), self.rig, self.port,
+                                     self.handler, telemetry_hz=self.zen.telemetry_hz,
+                                     setpoint_hz=self.zen.setpoint_hz)
+            self.zenoh.start()
+
+    def _spawn(self, args: list[str]) -> subprocess.Popen:
+        return subprocess.Popen([sys.executable, *args], cwd=ROOT, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+
+    def lost(self) -> str | None:
+        """The name of a bridge that has died (a fault), else None. The ECU is the
+        equipment under test: its loss is the bridge's business (stale signals)."""
+        if self.bridge is not None and self.bridge.poll() is not None:
+            return f"CAN bridge exited with code {self.bridge.returncode}"
+        return None
+
+    def ecu_pid(self) -> int | None:
+        return self.ecu_proc.pid if self.ecu_proc is not None else None
+
+    def stop(self) -> dict:
+        """Stop everything (SIGTERM, then kill); the processes' final stats."""
+        if self.zenoh is not None:
+            self.results["zenoh"] = self.zenoh.stats()
+            self.zenoh.close()
+        for name, p in (("can_bridge", self.bridge), ("wsp_ecu", self.ecu_proc)):
+            if p is None:
+                continue
+            if p.poll() is None:
+                p.terminate()
+            try:
+                out, err = p.communicate(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                out, err = p.communicate()
+            try:
+                self.results[name] = json.loads(out) if out.strip() else {}
+            except json.JSONDecodeError:
+                self.results[name] = {"stdout": out[-2000:]}
+            self.results[name]["exit_code"] = p.returncode
+            if p.returncode not in (0, -15) and err:
+                self.results[name]["stderr"] = err[-2000:]
+        if self.server is not None:
+            self.server.stop()
+        time.sleep(0)
+        return self.results
