@@ -21,7 +21,9 @@ def _numba_cache_dir() -> None:
     h = hashlib.sha256()
     for f in sorted(pkg.rglob("*.py")):
         src = f.read_bytes()
-        if b"numba" in src:  # the modules that compile kernels (or call them from kernels)
+        # the modules that compile kernels or call them, and all of core/ (its field tables
+        # are compile-time constants of every kernel)
+        if b"numba" in src or f.parent.name == "core":
             h.update(f.relative_to(pkg).as_posix().encode())
             h.update(src)
     root = pkg.parent / ".cache" / "numba"

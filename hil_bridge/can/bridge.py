@@ -125,6 +125,7 @@ class CanBridge:
         self._out: dict[str, float] | None = None
         writable = {f"axle{k}.{f}" for k in range(axles) for f in _FIELD.values()}
         writable |= {n for n in port.rig if n in port.inputs}
+        writable |= {f"axle{k}.ecu_valid" for k in range(axles)}
         current = port.read_inputs()
         self._last = {n: current[n] for n in writable if n in current}
         self.bus = can.Bus(**bus_config)
@@ -267,16 +268,20 @@ class CanBridge:
 
     def _write_inputs(self, now: float, safe: bool, rig: dict[str, float]) -> None:
         want: dict[str, float] = {}
+        valid = [True] * self.axles  # every enabled command of the axle fresh
         for fam, msgs in self.messages.items():
             for m in msgs:
                 self._fresh(m, now)
             if safe and fam != "pressure":
                 continue
             for k in range(self.axles):
-                value, _valid = self.signals.get(_SIGNAL[fam].format(k + 1), now)
+                value, ok = self.signals.get(_SIGNAL[fam].format(k + 1), now)
+                valid[k] &= bool(ok)
                 if value is None:          # stale pressure: leave the input as it is
                     continue
                 want[f"axle{k}.{_FIELD[fam]}"] = float(value) * _SCALE[fam]
+        for k in range(self.axles):
+            want[f"axle{k}.ecu_valid"] = 1.0 if valid[k] and not safe else 0.0
         if safe:
             for name, v in rig.items():
                 if name == "safe":

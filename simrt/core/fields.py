@@ -195,6 +195,8 @@ AXLE_IN_FIELDS = (
     ("wsp", "-", "WSP valve command: 0 apply, 1 hold, 2 vent"),
     ("traction", "N m", "traction torque request"),
     ("p_meas", "Pa", "measured brake-cylinder pressure (pressure-input mode)"),
+    ("ecu_valid", "-", "1 while the bridge has fresh ECU commands for this axle; 0: stale "
+                       "or missing, the commands above are the safe values"),
 )
 N_AXLE_IN = len(AXLE_IN_FIELDS)
 GLOBAL_IN_FIELDS = (("brake_demand", "Pa", "brake-cylinder pressure demand"),

@@ -19,6 +19,7 @@ from hil_bridge.can.codec import frame_crc
 from hil_bridge.zenoh.client import Client
 from simrt import braking
 from simrt.record.check import check
+from simrt.record.reader import read
 from simrt.record.replay import replay
 from simrt.runtime.supervisor import Supervisor, load_rig
 
@@ -173,6 +174,9 @@ def test_daemon_bridges_ecu_over_zenoh(tmp_path):
     assert with_ecu.sum() > 100
     assert max(tr[f"slip[{k}]"][with_ecu].max() for k in range(4)) < 0.3  # WSP bounds it
     assert tr["wsp[0]"][-1] == 0  # after the ECU died: the safe value, no venting
+    valid = [m["inputs"]["axle0.ecu_valid"] for m in read(rec).topic("/simrt/inputs")
+             if "axle0.ecu_valid" in m["inputs"]]
+    assert valid[0] == 1.0 and valid[-1] == 0.0  # fresh, then flagged stale (with its step)
     rep = replay(rec)
     assert rep["ok"], rep
     assert rep["compared"]["inputs"] > 0
