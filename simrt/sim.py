@@ -75,7 +75,8 @@ def from_files(vehicle_path, track_path, speed: float, dt: float = 5e-4, method:
 
 
 RUN_KEYS = ("vehicle", "track", "speed_m_s", "dt", "method", "contact", "law", "mu",
-            "speed_mode", "contact_stages", "disturb_mm", "brake_bar", "adh_mu_low",
+            "speed_mode", "contact_stages", "disturb_mm", "brake_bar", "traction_demand_nm",
+            "adh_mu_low",
             "adh_e_rec_j", "low_adhesion")
 
 
@@ -104,6 +105,8 @@ def from_run(p: dict) -> tuple[Model, np.ndarray]:
         disturb(model, d, num("disturb_mm") * 1e-3)
     if num("brake_bar"):
         model.layout.view(d, "in_global")[0, F.GI_BRAKE_DEMAND] = num("brake_bar") * 1e5
+    if num("traction_demand_nm"):
+        model.layout.view(d, "in_global")[0, F.GI_TRACTION_DEMAND] = num("traction_demand_nm")
     return model, d
 
 

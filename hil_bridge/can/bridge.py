@@ -348,6 +348,10 @@ class CanBridge:
                 if self.axles > 2:
                     self._send(self.codec.encode("SIM_AxleSpeeds34", {"AxleSpeed3": kmh[2],
                                                                       "AxleSpeed4": kmh[3]}), now)
+            if self.inputs.get("traction"):  # the driver's demand for the traction ECU
+                demand = 0.0 if safe else self.port.read_inputs().get("traction_demand", 0.0)
+                self._send(self.codec.encode("SIM_TractionDemand", {
+                    "TorqueDemand": demand if math.isfinite(demand) else 0.0}), now)
         if status_due:
             state = SIM_STATES["faulted" if safe else self._sim_state]
             flags, v, step = 0, 0.0, 0

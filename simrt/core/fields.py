@@ -200,7 +200,9 @@ AXLE_IN_FIELDS = (
 )
 N_AXLE_IN = len(AXLE_IN_FIELDS)
 GLOBAL_IN_FIELDS = (("brake_demand", "Pa", "brake-cylinder pressure demand"),
-                    ("speed_set", "m/s", "prescribed speed (speed_mode 1)"))
+                    ("speed_set", "m/s", "prescribed speed (speed_mode 1)"),
+                    ("traction_demand", "N m", "driver's traction demand per motored axle, "
+                                               "sent to the traction ECU (not used here)"))
 N_GLOBAL_IN = len(GLOBAL_IN_FIELDS)
 
 WHEEL_OUT_FIELDS = (

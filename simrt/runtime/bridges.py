@@ -32,6 +32,7 @@ class CanCfg(_Strict):
 
 class EcuCfg(_Strict):
     wsp: bool = False  # start the reference WSP ECU (the embedded default; rigs: real ECUs)
+    traction: bool = False  # start the reference traction ECU (needs can.inputs "traction")
 
 
 class ZenohCfg(_Strict):
@@ -49,7 +50,7 @@ class Bridges:
         self.can, self.ecu, self.zen, self.rig = can, ecu, zen, rig
         self.n_axles, self.io_spec, self.workdir = n_axles, io_spec, Path(workdir)
         self.handler, self.port = handler, port
-        self.server = self.bridge = self.ecu_proc = self.zenoh = None
+        self.server = self.bridge = self.ecu_proc = self.traction_proc = self.zenoh = None
         self.results: dict = {}
 
     def _bus_args(self) -> list[str]:
@@ -76,6 +77,10 @@ class Bridges:
             if self.ecu.wsp:
                 self.ecu_proc = self._spawn(["-m", "hil_bridge.can.ecu.run", *self._bus_args(),
                                              "--axles", str(self.n_axles)])
+            if self.ecu.traction:
+                self.traction_proc = self._spawn(["-m", "hil_bridge.can.ecu.run", "--kind",
+                                                  "traction", *self._bus_args(), "--axles",
+                                                  str(self.n_axles)])
         if self.zen.enabled:
             from hil_bridge.zenoh.bridge import ZenohBridge
             from hil_bridge.zenoh.config import local_config
@@ -104,7 +109,8 @@ class Bridges:
         if self.zenoh is not None:
             self.results["zenoh"] = self.zenoh.stats()
             self.zenoh.close()
-        for name, p in (("can_bridge", self.bridge), ("wsp_ecu", self.ecu_proc)):
+        for name, p in (("can_bridge", self.bridge), ("wsp_ecu", self.ecu_proc),
+                        ("traction_ecu", self.traction_proc)):
             if p is None:
                 continue
             if p.poll() is None:

@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from simrt.config import ROOT, ConfigError, _Strict, read_toml, resolve, validate
 from simrt.core import fields as F
@@ -47,6 +47,7 @@ class RunCfg(_Strict):
     contact_stages: Literal["every", "first"] = "every"
     disturb_mm: float | None = None
     brake_bar: Annotated[float, Field(ge=0, le=10)] | None = None
+    traction_demand_nm: Annotated[float, Field(ge=-20000, le=20000)] | None = None
     duration_s: Annotated[float, Field(gt=0)] | None = None  # None: until stopped
     stop_below_m_s: Annotated[float, Field(ge=0)] | None = None  # end once this slow
     adh_mu_low: Annotated[float, Field(gt=0, le=1)] | None = None  # low-adhesion zones
@@ -87,6 +88,16 @@ class RigCfg(_Strict):
     ecu: EcuCfg = EcuCfg()
     zenoh: ZenohCfg = ZenohCfg()
 
+    @model_validator(mode="after")
+    def _ecus_need_can(self):
+        if (self.ecu.wsp or self.ecu.traction) and not self.can.enabled:
+            raise ValueError("ecu: reference ECUs talk CAN: set [can] enabled = true")
+        for name in ("wsp", "traction"):
+            if getattr(self.ecu, name) and name not in self.can.inputs:
+                raise ValueError(f"ecu.{name}: its commands reach the loop only with "
+                                 f"{name!r} in can.inputs")
+        return self
+
 
 def load_rig(path) -> RigCfg:
     """Read and validate a rig TOML; vehicle and track paths resolved and checked."""
@@ -104,7 +115,8 @@ def run_params(cfg: RigCfg) -> dict:
     return {"vehicle": r.vehicle, "track": r.track, "speed_m_s": r.speed_kmh / 3.6,
             "dt": r.dt, "method": r.method, "contact": r.contact, "law": r.law, "mu": r.mu,
             "speed_mode": r.speed_mode, "contact_stages": r.contact_stages,
-            "disturb_mm": r.disturb_mm, "brake_bar": r.brake_bar, "adh_mu_low": r.adh_mu_low,
+            "disturb_mm": r.disturb_mm, "brake_bar": r.brake_bar,
+            "traction_demand_nm": r.traction_demand_nm, "adh_mu_low": r.adh_mu_low,
             "adh_e_rec_j": r.adh_e_rec_j,
             "low_adhesion": json.dumps(r.low_adhesion) if r.low_adhesion else None}
 
@@ -241,9 +253,14 @@ class Supervisor:
         try:
             proc.start()
             self.notifier.status("arming: building the model, starting contact workers")
-            if not parent.poll(cfg.watchdog.arm_timeout_s):
-                raise RuntimeError(f"the loop process did not arm in "
-                                   f"{cfg.watchdog.arm_timeout_s:g} s")
+            t_arm = time.monotonic() + cfg.watchdog.arm_timeout_s
+            while not parent.poll(0.1):
+                if not proc.is_alive():
+                    raise RuntimeError(f"the loop process exited with code {proc.exitcode} "
+                                       f"before it was armed")
+                if time.monotonic() > t_arm or self._term:
+                    raise RuntimeError(f"the loop process did not arm in "
+                                       f"{cfg.watchdog.arm_timeout_s:g} s")
             hello = parent.recv()
             if "error" in hello:
                 raise RuntimeError(hello["error"])

@@ -197,7 +197,8 @@ def test_model_changes_only_while_armed_and_rearm(tmp_path):
     zport = _free_port()
     cfg = _rig(tmp_path, zport, duration="duration_s = 1.0")
     cfg = cfg.model_copy(update={"layout": "inline",
-                                 "can": cfg.can.model_copy(update={"enabled": False})})
+                                 "can": cfg.can.model_copy(update={"enabled": False}),
+                                 "ecu": cfg.ecu.model_copy(update={"wsp": False})})
     sup = Supervisor(cfg, env={})
     seen = {}
 

@@ -140,3 +140,32 @@ def test_sigterm_stops_cleanly_and_finishes_the_recording(tmp_path):
     rec = summary["recording_path"]
     assert check(rec)["ok"]
     assert replay(rec)["ok"]
+
+
+@pytest.mark.parametrize("rig", sorted((ROOT / "config" / "rigs").glob("*.toml")),
+                         ids=lambda p: p.stem)
+def test_shipped_rig_configs_load(rig):
+    cfg = load_rig(rig)
+    assert cfg.name == rig.stem and os.path.exists(cfg.run.vehicle)
+    if cfg.ecu.traction:
+        assert "traction" in cfg.can.inputs  # its torque requests must reach the loop
+
+
+def test_an_ecu_without_its_can_input_is_refused(tmp_path):
+    p = _rig(tmp_path, extra="").read_text() + '[can]\nenabled = true\ninputs = ["wsp"]\n' \
+        '[ecu]\ntraction = true\n'
+    (tmp_path / "bad.toml").write_text(p)
+    with pytest.raises(Exception, match=r"bad\.toml.*ecu\.traction.*can\.inputs"):
+        load_rig(tmp_path / "bad.toml")
+
+
+def test_a_loop_process_that_dies_before_arming_is_a_fault_not_a_hang(tmp_path):
+    """A config the loop process refuses (validation skipped by model_copy here) -> the
+    supervisor sees the process gone at once, exits with a fault."""
+    cfg = load_rig(_rig(tmp_path))
+    bad = cfg.model_copy(update={"ecu": cfg.ecu.model_copy(update={"wsp": True})})
+    sup = Supervisor(bad, env={})
+    t0 = time.monotonic()
+    assert sup.run() == EXIT_FAULT
+    assert "before it was armed" in sup.summary["reason"]
+    assert time.monotonic() - t0 < 60

@@ -252,9 +252,11 @@ def test_ecu_stops_wsp_goes_safe_with_one_stale_event():
             _cycles(bridge, loop, 12)
             assert _wsp(loop.port) == [0, 0, VALVE_VENT, 0]
             assert bridge.stale_events == 0, bridge.events
+            t_stop = time.monotonic()
         time.sleep(0.02)
         loop.publish(30.0, SLIDE)
-        bridge.step(time.monotonic())                      # drain what the ECU sent last
+        bridge.step(t_stop)  # drain what the ECU sent last, at the time it stopped (a loaded
+        # host may delay this step by more than the 50 ms timeout)
         t_last = bridge.last_valid_s["WSP_Valves"]
         timeout = bridge.codec.timeout_s("WSP_Valves")
         writes = bridge.input_writes
@@ -502,3 +504,34 @@ def test_bridge_process_via_remote(tmp_path):
     finally:
         for s in (io_seg, lock_seg):
             s.close()
+
+
+def test_bridge_with_traction_ecu_limits_the_spinning_axle():
+    """The driver's demand goes out on SIM_TractionDemand; the reference traction ECU ramps
+    the spinning axle's torque down and the bridge writes the requests into the inputs."""
+    from hil_bridge.can.ecu.run import TractionEcu
+
+    cfg, loop = _cfg(), FakeLoop()
+    loop.port.write_inputs({"traction_demand": 8000.0})  # the scenario's demand (before the
+    ecu = TractionEcu(n_axles=4)                        # bridge: one writer at a time)
+    stop_ecu = threading.Event()
+    th_ecu = threading.Thread(target=run_wsp_ecu, args=(cfg,), daemon=True,
+                              kwargs={"stop_event": stop_ecu, "ecu": ecu, "poll_s": 0.005})
+    th_ecu.start()
+    assert ecu.ready.wait(5.0)
+    spin = [10.0, 10.0, 11.0, 10.0]  # axle 2 spins 1 m/s (3.6 km/h) above the others
+    try:
+        with CanBridge(loop.port, cfg, axles=4, inputs={"wsp": False, "traction": True}) as br:
+            for _ in range(60):
+                loop.publish(10.0, spin)
+                br.step(time.monotonic())
+                time.sleep(DT)
+            ins = loop.port.read_inputs()
+            tq = [ins[f"axle{k}.traction"] for k in range(4)]
+            assert tq[0] == tq[1] == tq[3] == pytest.approx(8000.0, abs=1.0)
+            assert tq[2] < 8000.0 - 1000.0  # ramped down while it spins
+            assert all(ins[f"axle{k}.ecu_valid"] == 1.0 for k in range(4))
+            assert br.stats()["rx_ok"] > 50 and ecu.steps > 30
+    finally:
+        stop_ecu.set()
+        th_ecu.join(2.0)

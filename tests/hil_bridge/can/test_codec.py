@@ -22,6 +22,7 @@ SAMPLE = {
     "TRC_TorqueRequest34": {"TorqueReq3": 20000, "TorqueReq4": -1},
     "SIM_AxleSpeeds12": {"AxleSpeed1": 123.45, "AxleSpeed2": 400.0},
     "SIM_AxleSpeeds34": {"AxleSpeed3": 0.0, "AxleSpeed4": 0.01},
+    "SIM_TractionDemand": {"TorqueDemand": -12000},
     "DAQ_BrakePressure": {"BrakePressure1": 3.81, "BrakePressure2": 10.0,
                           "BrakePressure3": 0.0, "BrakePressure4": 0.07},
     "SIM_Status": {"SimState": 2, "StatusFlags": 5, "VehicleSpeed": 88.88,
