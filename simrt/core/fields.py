@@ -307,6 +307,10 @@ RT_FIELDS = (
                     "3 overruns, 4 worker lost, 5 inputs ring full, 6 derailment limit"),
     ("tel_rows", "-", "telemetry rows written by the last call"),
     ("input_busy", "-", "steps that kept the previous inputs: no consistent copy in time"),
+    ("n_nan", "-", "steps flagged NaN/Inf"),
+    ("n_derail", "-", "steps flagged beyond the derailment limit"),
+    ("n_loss", "-", "steps with a wheel out of contact"),
+    ("n_kernel", "-", "steps with a contact-kernel flag"),
 )
 RT_BINS = 20000  # histogram bins of 1 us (the last one collects everything beyond)
 END_DONE, END_STOP, END_NAN, END_OVERRUN, END_LOST, END_INPUT_LOST, END_DERAIL = range(7)

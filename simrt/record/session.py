@@ -45,7 +45,7 @@ def wheel_names(model) -> list[str]:
 
 def _rt_values(rts) -> dict:
     keep = ("steps", "overruns", "missed", "late_max_ns", "compute_max_ns", "lost",
-            "status", "input_busy", "period_ns")
+            "status", "input_busy", "period_ns", "n_nan", "n_derail", "n_loss", "n_kernel")
     return {n: float(rts[k]) for k, (n, _u, _d) in enumerate(F.RT_FIELDS) if n in keep}
 
 

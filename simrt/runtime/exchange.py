@@ -7,8 +7,10 @@ buffer and publishes its done counter (release); the dynamics computes its own w
 waits for the workers (acquire) and sums the wheel loads in wheel order (``finish``). The
 arithmetic is the inline step's, in the same order, so every layout gives the same bits.
 
-A worker that has not answered within ``timeout_ns`` of the wait's start is evicted: its
-wheels are computed inline from then on (degraded) and its bit is set in the lost mask.
+A worker that has not answered within ``timeout_ns`` of the wait's start is evicted: it is
+killed (SIGKILL) and given KILL_GRACE_NS to be gone, so a stalled but living worker can
+never write into the shared Data again; its wheels are then computed inline from then on
+(degraded, the same bits) and its bit is set in the lost mask.
 """
 
 from numba import njit
@@ -17,9 +19,17 @@ from simrt.core import fields as F
 from simrt.core.dynamics import begin, finish, wheel
 from simrt.core.integrate import DOPRI5, RK4, combine, stage_state
 from simrt.core.step import after, before
-from simrt.runtime.shm import clock_ns, cpu_yield, load_acquire, sleep_until_ns, store_release
+from simrt.runtime.shm import (
+    clock_ns,
+    cpu_yield,
+    kill_pid,
+    load_acquire,
+    sleep_until_ns,
+    store_release,
+)
 
 READY, GONE = 1, 2
+KILL_GRACE_NS = 200_000  # after SIGKILL: the kernel has stopped the worker well before this
 
 
 @njit(cache=True)
@@ -63,7 +73,13 @@ def stage(M, d, ctl, owner, xo, dxo, stg, spin, timeout_ns):
         for j in range(nwk):
             if busy & (1 << j) and not _wait_done(ctl, j, seq, spin, deadline):
                 lost |= 1 << j
-                store_release(ctl, F.CTL_LINE * (1 + j) + F.WK_STATE, GONE)
+                base = F.CTL_LINE * (1 + j)
+                store_release(ctl, base + F.WK_STATE, GONE)
+                if ctl[base + F.WK_PID] > 0:  # a stalled worker must not write again
+                    kill_pid(ctl[base + F.WK_PID], 9)
+                    grace = clock_ns() + KILL_GRACE_NS
+                    while clock_ns() < grace:
+                        pass
                 for k in range(owner.shape[0]):
                     if owner[k] == j:
                         owner[k] = -1
@@ -124,6 +140,8 @@ def serve(M, d, ctl, k, wheels, spin, margin_ns):
                 else:
                     cpu_yield()
             continue
+        if load_acquire(ctl, base + F.WK_STATE) == GONE:  # evicted while it stalled
+            break
         xo, dxo, stg = ctl[F.X_XO], ctl[F.X_DXO], ctl[F.X_STAGE]
         idle = stg == last_stage
         for j in range(wheels.shape[0]):

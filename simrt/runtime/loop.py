@@ -163,6 +163,11 @@ def run_rt(M, d, ctl, owner, rts, hc, hl, n, tel_idx, tel, dec, io, iolock, ioma
         rts[F.RT_LATE_MAX_NS] = max(rts[F.RT_LATE_MAX_NS], late)
         rts[F.RT_STEPS] += 1
         rts[F.RT_STATUS] |= status
+        if status:  # how many steps carried each flag, not only whether one did
+            rts[F.RT_N_NAN] += (status & F.STATUS_NAN) != 0
+            rts[F.RT_N_DERAIL] += (status & F.STATUS_DERAIL) != 0
+            rts[F.RT_N_LOSS] += (status & F.STATUS_LOSS) != 0
+            rts[F.RT_N_KERNEL] += (status & F.STATUS_KERNEL) != 0
         rts[F.RT_LOST] |= lost
         i += 1
         if dec > 0 and rts[F.RT_STEPS] % dec == 0 and rows < tel.shape[0]:
@@ -414,6 +419,9 @@ class Loop:
                 "lateness_us": {**percentiles(self.hl), "max": r[F.RT_LATE_MAX_NS] / 1e3},
                 "overruns": int(r[F.RT_OVERRUNS]), "missed_periods": int(r[F.RT_MISSED]),
                 "input_busy": int(r[F.RT_INPUT_BUSY]), "status": int(r[F.RT_STATUS]),
+                "status_steps": {"nan": int(r[F.RT_N_NAN]), "derail": int(r[F.RT_N_DERAIL]),
+                                 "contact_loss": int(r[F.RT_N_LOSS]),
+                                 "kernel": int(r[F.RT_N_KERNEL])},
                 "worst_consecutive_overruns": int(r[F.RT_WORST_CONSECUTIVE]),
                 "degraded": bool(lost), "lost_workers": lost,
                 "workers": len(self.layout.workers), "state": self.state,

@@ -164,6 +164,16 @@ def sleep_until(t):
     return sleep_until_ns(t)
 
 
+@intrinsic
+def kill_pid(typingctx, pid, sig):
+    """kill(pid, sig) (libc); 0 or -1."""
+    def codegen(context, builder, signature, args):
+        p = context.cast(builder, args[0], signature.args[0], types.int32)
+        s = context.cast(builder, args[1], signature.args[1], types.int32)
+        return builder.call(_libc(builder, "kill", _I32, [_I32, _I32]), [p, s])
+    return types.int32(pid, sig), codegen
+
+
 def ctl_words(n_workers: int) -> int:
     """Length (int64 words) of the control segment for n_workers."""
     return F.CTL_LINE * (1 + n_workers)

@@ -106,6 +106,7 @@ def test_a_fault_puts_the_rig_in_its_safe_state_first(tmp_path):
     code = sup.run()
     assert code == EXIT_FAULT and sup.summary["loop_state"] == "faulted"
     assert sup.summary["reason"] == "derailment limit"
+    assert sup.summary["rt"]["status_steps"]["derail"] == 1  # counted, and it stopped there
     kinds = [e["kind"] for e in read(sup.summary["recording_path"]).topic("/simrt/events")]
     assert kinds[:2] == ["armed", "running"]
     assert kinds.index("safe-state") < kinds.index("faulted")  # the rig first

@@ -100,3 +100,25 @@ def test_worker_loss_can_safe_stop(wagon):
     sha, stats, loop = _run(wagon, lay, 40, on_chunk=kill)
     assert loop.state == "faulted" and stats["end"] == "contact worker lost"
     assert stats["steps"] == 11  # the step during which it was lost is the last
+
+
+def test_a_stalled_worker_is_killed_before_its_wheels_go_inline(wagon):
+    """SIGSTOP (a stall, not a death): evicted after the timeout and killed, so it cannot
+    write into the shared Data when it would wake up; the bits stay the inline ones."""
+    lay = layout("two-core", policy=layout("two-core").policy.model_copy(
+        update={"afap_loss_timeout_s": 0.2}))
+    stalled = []
+
+    def stall(loop):
+        if not stalled and loop.rts[F.RT_STEPS] >= 10:
+            proc = loop.pool.procs[0]
+            os.kill(proc.pid, signal.SIGSTOP)
+            stalled.append(proc)
+
+    n = 40
+    sha, stats, loop = _run(wagon, lay, n, on_chunk=stall)
+    proc = stalled[0]
+    proc.join(5)
+    assert proc.exitcode == -signal.SIGKILL  # killed by the loop on eviction
+    assert stats["degraded"] and stats["lost_workers"] == ["contact-1"]
+    assert sha == _reference(wagon, n)
