@@ -215,9 +215,11 @@ def cmd_run(a) -> int:
         print(f"{summ['sim_time_s']:.3f} s simulated in {summ['wall_s']:.2f} s "
               f"(x{summ['realtime_factor']} real time), status {summ['status_flags'] or 'ok'}")
         if rts is not None:
+            from simrt.report import percentiles_text
+
             print(f"  {rts['layout']} ({rts['wait']}), {rts['mode']}: compute "
-                  f"p50/p99/p99.9/max {_pcts(rts['compute_us'])} us, lateness "
-                  f"{_pcts(rts['lateness_us'])} us, {rts['overruns']} overruns"
+                  f"p50/p99/p99.9/max {percentiles_text(rts['compute_us'])} us, lateness "
+                  f"{percentiles_text(rts['lateness_us'])} us, {rts['overruns']} overruns"
                   + (f", DEGRADED (lost {', '.join(rts['lost_workers'])})"
                      if rts["degraded"] else ""))
             for w in rts["warnings"]:
@@ -226,11 +228,6 @@ def cmd_run(a) -> int:
             print(f"  {w['wheel']:<18} Q_max {w['Q_max_N'] / 1e3:7.1f} kN  Y_max "
                   f"{w['Y_max_N'] / 1e3:6.1f} kN  Y/Q_max {w['YQ_max']:5.2f}")
     return 0 if not summ["status"] & F.STATUS_NAN else 1
-
-
-def _pcts(p: dict) -> str:
-    return "/".join("-" if p[k] is None else f"{p[k]:.0f}" for k in ("p50", "p99", "p99.9",
-                                                                     "max"))
 
 
 def cmd_doctor(a) -> int:

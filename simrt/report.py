@@ -36,3 +36,9 @@ def print_a22(rows) -> None:
                   f"{r['fn_N']:.0f}", f"{r.get('fx_N', 0):.0f}", f"{r.get('fs_N', 0):.0f}",
                   f"{r.get('pmax_MPa', 0):.0f}")
     console.print(t)
+
+
+def percentiles_text(p: dict) -> str:
+    """'p50/p99/p99.9/max' of a percentile dict (µs), '-' where there is none."""
+    return "/".join("-" if p.get(k) is None else f"{p[k]:.0f}"
+                    for k in ("p50", "p99", "p99.9", "max"))

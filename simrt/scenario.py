@@ -79,7 +79,7 @@ def hil_job(sc: Scenario, path, out: Path, no_wsp: bool, json_summary: bool) -> 
     from rich.table import Table
 
     from simrt import braking
-    from simrt.report import console
+    from simrt.report import console, percentiles_text
     from simrt.runtime.supervisor import Supervisor, load_rig
 
     cfg = load_rig(resolve(path, sc.hil.rig))
@@ -114,16 +114,13 @@ def hil_job(sc: Scenario, path, out: Path, no_wsp: bool, json_summary: bool) -> 
     console.print(f"CAN: tx {can['tx']}, rx ok {can['rx_ok']}, rejected {can['rx_rejected']},"
                   f" stale events {can['stale_events']}")
     if rt.get("lateness_us"):
+        p = percentiles_text
         console.print(f"RT ({rt['layout']}): lateness p50/p99/p99.9/max "
-                      f"{_p(rt['lateness_us'])} us, compute {_p(rt['compute_us'])} us, "
+                      f"{p(rt['lateness_us'])} us, compute {p(rt['compute_us'])} us, "
                       f"{rt['overruns']} overruns" + (", DEGRADED" if rt["degraded"] else ""))
     console.print(f"recording {rec}\nplot and summary in {out}/")
     return code
 
-
-def _p(d: dict) -> str:
-    return "/".join("-" if d.get(k) is None else f"{d[k]:.0f}"
-                    for k in ("p50", "p99", "p99.9", "max"))
 
 
 def vehicle_job(sc: Scenario, path, out: Path) -> int:

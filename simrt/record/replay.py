@@ -26,7 +26,7 @@ def _bits(x: float) -> int:
 
 def replay(path) -> dict:
     """The verification report: ok, counts, the first difference (step, topic, field)."""
-    from simrt.record.session import input_names
+    from simrt.runtime.io import input_names
     from simrt.runtime.loop import telemetry_index, telemetry_names
     from simrt.sim import from_run, run_files
 
@@ -60,7 +60,7 @@ def replay(path) -> dict:
     idx, where = telemetry_index(model)
     col = dict(zip(telemetry_names(where), idx.tolist(), strict=True))
     in_at = model.layout.blocks["in_axle"].offset
-    in_idx = {n: in_at + k for k, n in enumerate(input_names(model))}
+    in_idx = {n: in_at + k for k, n in enumerate(input_names(model.M[2].shape[0]))}
     inputs, states, keys = defaultdict(list), {}, {}
     for m in rec.messages(["/simrt/inputs", "/simrt/state", "/simrt/keyframe"]):
         topic, msg = m.topic, m.data

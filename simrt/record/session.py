@@ -9,31 +9,16 @@ metadata and attachments go by a queue (rare, written between chunks).
 
 from __future__ import annotations
 
-import hashlib
 import multiprocessing as mp
 import os
 import time
 from pathlib import Path
-
-import numpy as np
 
 from simrt.core import fields as F
 from simrt.runtime.ring import DROP, FAULT_POLICY, Ring
 
 TEL_CAP, INP_CAP, KEY_CAP = 8192, 8192, 8
 DRAIN_S = 0.05  # the recorder drains its rings this often
-
-
-def input_names(model) -> list[str]:
-    """Names of the input snapshot's entries (in_axle rows, then in_global)."""
-    lay = model.layout.blocks
-    out = []
-    for block in ("in_axle", "in_global"):
-        b = lay[block]
-        for r in range(b.count):
-            pre = f"axle{r}." if block == "in_axle" else ""
-            out += [f"{pre}{name}" for name, _u, _d in b.fields]
-    return out
 
 
 def wheel_names(model) -> list[str]:
@@ -72,6 +57,20 @@ class Session:
 
     def event(self, step: int, t: float, kind: str, detail: str = "") -> None:
         self.queue.put(("event", int(step), float(t), kind, detail))
+
+    @classmethod
+    def for_model(cls, path, model, d, meta: dict, files: dict, keyframe_s: float,
+                  contact_every: int) -> Session:
+        """The session of a run of ``model`` from Data ``d``: the trace, input and wheel
+        names from the model; meta gets dt and the initial state's sha256."""
+        from simrt.runtime.io import input_names
+        from simrt.runtime.loop import telemetry_index, telemetry_names
+
+        dt = model.settings["dt"]
+        _, where = telemetry_index(model)
+        return cls(path, d.shape[0], telemetry_names(where), input_names(model.M[2].shape[0]),
+                   wheel_names(model), {**meta, "dt": dt, "initial_sha256": model.sha256(d)},
+                   files, max(1, round(keyframe_s / dt)), contact_every)
 
     def rt(self, step: int, t: float, rts) -> None:
         """RT statistics so far (between chunks) for ``/simrt/rt``."""
@@ -198,15 +197,3 @@ def _recorder_main(path, tel_names_shm, inp_names_shm, key_names_shm, con_names_
         rec.metadata("counters", {"telemetry_dropped": str(tel.dropped),
                                   "keyframes_dropped": str(key.dropped),
                                   "inputs_lost": str(inp.dropped)})
-
-
-def file_hashes(files: dict) -> dict:
-    """sha256 of each file (for the run metadata)."""
-    return {k: hashlib.sha256(Path(p).read_bytes()).hexdigest() for k, p in files.items()}
-
-
-def zeros_ring() -> tuple[np.ndarray, np.ndarray]:
-    """A 1-slot stand-in ring for runs that record nothing (never pushed to)."""
-    ctl = np.zeros(24, np.int64)
-    ctl[0], ctl[1] = 1, 1
-    return ctl, np.zeros((1, 1))

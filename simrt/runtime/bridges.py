@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-import time
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -53,10 +52,19 @@ class Bridges:
         self.server = self.bridge = self.ecu_proc = self.traction_proc = self.zenoh = None
         self.results: dict = {}
 
-    def _bus_args(self) -> list[str]:
-        if self.can.interface == "remote":
-            return ["--interface", "remote", "--channel", self.server.url]
-        return ["--interface", self.can.interface, "--channel", self.can.channel]
+    def _bus_args(self, bridge: bool = False) -> list[str]:
+        """The bus options of a CAN process (the bridge's CLI names a remote server by host
+        and port, the ECUs' by its URL)."""
+        if self.can.interface != "remote":
+            return ["--interface", self.can.interface, "--channel", self.can.channel]
+        if bridge:
+            return ["--interface", "remote", "--host", "127.0.0.1", "--port",
+                    str(self.server.port), "--channel", self.can.channel]
+        return ["--interface", "remote", "--channel", self.server.url]
+
+    def _ecu(self, kind: str) -> subprocess.Popen:
+        return self._spawn(["-m", "hil_bridge.can.ecu.run", "--kind", kind, *self._bus_args(),
+                            "--axles", str(self.n_axles)])
 
     def start(self) -> None:
         if self.can.enabled:
@@ -66,21 +74,14 @@ class Bridges:
                 self.server = start_server(self.can.channel, self.can.port)
             spec = self.workdir / "io_spec.json"
             spec.write_text(json.dumps(self.io_spec))
-            bus = self._bus_args()
-            if self.can.interface == "remote":
-                bus = ["--interface", "remote", "--host", "127.0.0.1", "--port",
-                       str(self.server.port), "--channel", self.can.channel]
             self.bridge = self._spawn(["-m", "hil_bridge.can.bridge", "--spec", str(spec),
-                                       *bus, "--axles", str(self.n_axles), "--inputs",
-                                       ",".join(self.can.inputs), "--tx-period",
-                                       str(self.can.tx_period_s)])
+                                       *self._bus_args(bridge=True), "--axles",
+                                       str(self.n_axles), "--inputs", ",".join(self.can.inputs),
+                                       "--tx-period", str(self.can.tx_period_s)])
             if self.ecu.wsp:
-                self.ecu_proc = self._spawn(["-m", "hil_bridge.can.ecu.run", *self._bus_args(),
-                                             "--axles", str(self.n_axles)])
+                self.ecu_proc = self._ecu("wsp")
             if self.ecu.traction:
-                self.traction_proc = self._spawn(["-m", "hil_bridge.can.ecu.run", "--kind",
-                                                  "traction", *self._bus_args(), "--axles",
-                                                  str(self.n_axles)])
+                self.traction_proc = self._ecu("traction")
         if self.zen.enabled:
             from hil_bridge.zenoh.bridge import ZenohBridge
             from hil_bridge.zenoh.config import local_config
@@ -129,5 +130,4 @@ class Bridges:
                 self.results[name]["stderr"] = err[-2000:]
         if self.server is not None:
             self.server.stop()
-        time.sleep(0)
         return self.results

@@ -28,13 +28,12 @@ from simrt.model import Model
 from simrt.runtime import rt, shm
 from simrt.runtime.exchange import pool_step
 from simrt.runtime.io import IO_IN, IO_OUT, N_LOCK, IoPort
-from simrt.runtime.ring import push
+from simrt.runtime.ring import push, zeros_ring
 from simrt.runtime.shm import (
     clock_ns,
     fence,
     load_acquire,
     seq_read,
-    seq_write,
     sleep_until_ns,
     store_release,
 )
@@ -72,7 +71,7 @@ def _inputs(d, io, iolock, iomap, rts, rec, ir_c, ir_b, row):
     n_in, at = iomap[0], iomap[1]
     if n_in == 0:
         return True
-    if not seq_read(iolock, 0, io[0:n_in], io[n_in:2 * n_in], 16):
+    if not seq_read(iolock, IO_IN, io[0:n_in], io[n_in:2 * n_in], 16):
         rts[F.RT_INPUT_BUSY] += 1
         return True
     ok = True
@@ -240,8 +239,6 @@ class Loop:
 
     def _rec_args(self) -> tuple:
         """The ring arguments of run_rt (stand-ins when nothing is recorded)."""
-        from simrt.record.session import zeros_ring
-
         s = self.session
         if s is None:
             c, b = zeros_ring()
@@ -337,7 +334,7 @@ class Loop:
         if self.session is not None and dec != self.tel_dec:
             raise ValueError(f"run: dec {dec} differs from the recording's {self.tel_dec}")
         if self.rts[F.RT_PERIOD_NS] > 0:
-            self.rts[F.RT_NEXT_NS] = shm_now() + self.rts[F.RT_PERIOD_NS]
+            self.rts[F.RT_NEXT_NS] = rt.monotonic_ns() + self.rts[F.RT_PERIOD_NS]
         chunk = max(chunk, dec) // max(dec, 1) * max(dec, 1)
         tel = np.zeros((chunk // max(dec, 1) + 1, len(tel_idx)))
         rows = []
@@ -374,21 +371,13 @@ class Loop:
         or a bridge); a write to the live Data's input blocks would be overwritten.
         """
         b = self.model.layout.blocks[block]
-        n_in = int(self.iomap[0])
-        at = b.offset - int(self.iomap[1]) + row * len(b.fields) + field
-        new = self.io.array[:n_in].copy()
-        new[at] = value
-        seq_write(self.iolock.array, IO_IN, self.io.array[:n_in], new)
+        at = b.offset - self.model.layout.blocks["in_axle"].offset + row * len(b.fields) + field
+        self.port.write_inputs({self.port.inputs[at]: value})
 
     def outputs(self) -> tuple[float, int, np.ndarray]:
         """(time s, step, output blocks) from the last published snapshot."""
-        n_in, n_out = int(self.iomap[0]), int(self.iomap[3])
-        o = 2 * n_in
-        buf = np.empty(2 + n_out)
-        if not seq_read(self.iolock.array, IO_OUT, self.io.array[o:o + 2 + n_out], buf,
-                        1_000_000):
-            raise RuntimeError("outputs: no consistent snapshot (writer stuck mid-write)")
-        return float(buf[0]), int(buf[1]), buf[2:]
+        out = np.array(list(self.port.read_outputs(1_000_000).values()))
+        return float(out[0]), int(out[1]), out[2:]
 
     def io_spec(self) -> dict:
         """What a bridge needs to attach the snapshots (``IoPort.attach``)."""
@@ -465,11 +454,6 @@ class Loop:
             setattr(self, name, None)
 
 
-def shm_now() -> int:
-    """CLOCK_MONOTONIC in ns, as the compiled loop reads it."""
-    return rt.monotonic_ns()
-
-
 def telemetry_index(model: Model) -> tuple[np.ndarray, dict]:
     """Data indices of the run trace (sim.Run's signals) and each signal's columns."""
     lay = model.layout
@@ -524,14 +508,11 @@ def simulate(model: Model, d: np.ndarray, layout: LayoutCfg, duration: float,
     idx, where = telemetry_index(model)
     session = None
     if record is not None:
-        from simrt.record.session import Session, input_names, wheel_names
+        from simrt.record.session import Session
 
-        session = Session(record, d.shape[0], telemetry_names(where), input_names(model),
-                          wheel_names(model),
-                          {**(meta or {}), "dt": dt, "record_dt": record_dt,
-                           "layout": layout.name, "realtime": realtime,
-                           "initial_sha256": model.sha256(d)},
-                          files or {}, max(1, int(round(keyframe_s / dt))), dec)
+        session = Session.for_model(record, model, d, {
+            **(meta or {}), "record_dt": record_dt, "layout": layout.name,
+            "realtime": realtime}, files or {}, keyframe_s, dec)
     loop = Loop(model, d, layout, realtime=realtime, session=session, tel_dec=dec)
     try:
         loop.arm()

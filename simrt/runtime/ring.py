@@ -154,3 +154,11 @@ class Ring:
         self.ctl = self.body = None
         for seg in self._segs:
             seg.close()
+
+
+def zeros_ring() -> tuple[np.ndarray, np.ndarray]:
+    """Control and body of a 1-slot stand-in ring for runs that record nothing (the
+    compiled loop takes ring arguments either way; nothing is pushed to it)."""
+    ctl = np.zeros(CTL_WORDS, np.int64)
+    ctl[CAPACITY], ctl[WIDTH] = 1, 1
+    return ctl, np.zeros((1, 1))

@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import signal
+import tempfile
 import time
 from pathlib import Path
 from typing import Annotated, Literal
@@ -27,6 +28,7 @@ from simrt.config import ROOT, ConfigError, _Strict, read_toml, resolve, validat
 from simrt.core import fields as F
 from simrt.runtime import shm
 from simrt.runtime.bridges import Bridges, CanCfg, EcuCfg, ZenohCfg
+from simrt.runtime.loop import REASONS
 
 # words of the supervision segment (int64, loop process -> supervisor and back)
 SUP_STATE, SUP_BEAT, SUP_START, SUP_STOP, SUP_REASON = range(5)
@@ -216,9 +218,8 @@ class Supervisor:
             self.cfg = self._rearm
 
     def _run_once(self) -> int:
-        from simrt.record.session import Session, input_names, wheel_names
+        from simrt.record.session import Session
         from simrt.runtime.io import IoPort
-        from simrt.runtime.loop import telemetry_index, telemetry_names
         from simrt.sim import from_run, run_files
 
         cfg = self.cfg
@@ -232,15 +233,12 @@ class Supervisor:
             rec_dir = rec_dir if rec_dir.is_absolute() else ROOT / rec_dir
             rec_dir.mkdir(parents=True, exist_ok=True)
             rec_path = rec_dir / f"{cfg.name}-{time.strftime('%Y%m%dT%H%M%S')}.mcap"
-            _, where = telemetry_index(model)
-            session = Session(rec_path, d.shape[0], telemetry_names(where), input_names(model),
-                              wheel_names(model),
-                              {**run_params(cfg), "dt": cfg.run.dt, "rig": cfg.name,
-                               "record_dt": cfg.record.record_dt, "layout": cfg.layout,
-                               "realtime": cfg.mode == "realtime", "initial_sha256": sha},
-                              run_files(run_params(cfg)),
-                              max(1, round(cfg.record.keyframe_s / cfg.run.dt)),
-                              max(1, round(cfg.record.contact_dt / cfg.run.dt)))
+            session = Session.for_model(
+                rec_path, model, d, {**run_params(cfg), "rig": cfg.name,
+                                     "record_dt": cfg.record.record_dt, "layout": cfg.layout,
+                                     "realtime": cfg.mode == "realtime"},
+                run_files(run_params(cfg)), cfg.record.keyframe_s,
+                max(1, round(cfg.record.contact_dt / cfg.run.dt)))
         sup_seg = shm.Segment.create("sup", 8, np.int64)
         sup = sup_seg.array
         ctx = mp.get_context("spawn")
@@ -267,8 +265,6 @@ class Supervisor:
             port = IoPort.attach(hello["io"])
             ctl = shm.Segment.attach(hello["ctl"], hello["n_ctl"], np.int64)
             self._sup, self._ctl = sup, ctl.array
-            import tempfile
-
             self._tmp = tempfile.TemporaryDirectory(prefix="simrt-daemon-")
             bridges = Bridges(cfg.can, cfg.ecu, cfg.zenoh, cfg.name, port.n_axles, hello["io"],
                               Path(self._tmp.name), self, port)
@@ -326,9 +322,9 @@ class Supervisor:
             time.sleep(0.02)
             now = time.monotonic()
             beat = int(sup[SUP_BEAT])
-            if beat != last_beat:
-                last_beat, last_change = beat, now
             running = sup[SUP_STATE] == 2
+            if beat != last_beat or not running:  # the clock starts when the run does
+                last_beat, last_change = beat, now
             healthy = not running or now - last_change < cfg.heartbeat_timeout_s
             self.watchdog.tick(healthy and not stopping, now)
             if self._rearm is not None and not stopping and sup[SUP_STATE] == 1:
@@ -358,11 +354,10 @@ class Supervisor:
             if self._rearm is not None:
                 return EXIT_OK, "re-arm"
             return EXIT_OK, "stopped" if stopping else "done"
-        reasons = {F.END_NAN: "NaN in the state", F.END_OVERRUN: "consecutive overruns",
-                   F.END_LOST: "contact worker lost", F.END_DERAIL: "derailment limit",
-                   F.END_INPUT_LOST: "inputs ring full"}
-        return EXIT_FAULT, reasons.get(int(sup[SUP_REASON]),
-                                       f"loop process exit code {proc.exitcode}")
+        reason = int(sup[SUP_REASON])
+        if reason in (F.END_DONE, F.END_STOP):  # it died without the loop saying why
+            return EXIT_FAULT, f"loop process exit code {proc.exitcode}"
+        return EXIT_FAULT, REASONS[reason]
 
 
     # the zenoh bridge's command handler (called from its thread)

@@ -170,3 +170,24 @@ def test_a_loop_process_that_dies_before_arming_is_a_fault_not_a_hang(tmp_path):
     assert sup.run() == EXIT_FAULT
     assert "before it was armed" in sup.summary["reason"]
     assert time.monotonic() - t0 < 60
+
+
+def test_a_late_start_is_not_a_lost_heartbeat(tmp_path):
+    """Armed for longer than the heartbeat timeout, then started: the run goes through."""
+    cfg = load_rig(_rig(tmp_path))
+    cfg = cfg.model_copy(update={"autostart": False, "watchdog": cfg.watchdog.model_copy(
+        update={"heartbeat_timeout_s": 0.5})})
+    sup = Supervisor(cfg, env={})
+
+    def later():
+        t_end = time.monotonic() + 120
+        while getattr(sup, "_sup", None) is None or sup.status()["state"] != "armed":
+            assert time.monotonic() < t_end
+            time.sleep(0.05)
+        time.sleep(1.5)  # three heartbeat timeouts while armed
+        sup.start()
+
+    th = threading.Thread(target=later, daemon=True)
+    th.start()
+    assert sup.run() == 0 and sup.summary["reason"] == "done"
+    th.join(5)
