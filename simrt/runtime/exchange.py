@@ -24,6 +24,7 @@ from simrt.runtime.shm import (
     cpu_yield,
     kill_pid,
     load_acquire,
+    parent_pid,
     sleep_until_ns,
     store_release,
 )
@@ -119,9 +120,12 @@ def serve(M, d, ctl, k, wheels, spin, margin_ns):
     spin: busy-wait (isolated cores). Otherwise yield while waiting and, after a step's
     last stage, sleep until margin_ns before the next step's deadline (``X_WAKE_NS``), so
     an idle worker neither starves a shared core nor trips the kernel's RT throttling.
-    Ends on the quit command or when the dynamics has evicted it. Returns stages served.
+    Ends on the quit command, when the dynamics has evicted it, or when its loop process is
+    gone (it was reparented). Returns stages served.
     """
     base = F.CTL_LINE * (1 + k)
+    ppid = parent_pid()
+    polls = 0
     last_stage = 5 if M[0][F.M_METHOD] == 1.0 else 3
     last = load_acquire(ctl, F.X_SEQ)
     store_release(ctl, base + F.WK_STATE, READY)
@@ -131,6 +135,9 @@ def serve(M, d, ctl, k, wheels, spin, margin_ns):
         seq = load_acquire(ctl, F.X_SEQ)
         if seq == last:
             if load_acquire(ctl, F.X_CMD) == 1 or load_acquire(ctl, base + F.WK_STATE) == GONE:
+                break
+            polls += 1
+            if (polls & 4095) == 0 and parent_pid() != ppid:  # orphaned: never spin on
                 break
             if not spin:
                 wake = load_acquire(ctl, F.X_WAKE_NS) - margin_ns

@@ -174,6 +174,14 @@ def kill_pid(typingctx, pid, sig):
     return types.int32(pid, sig), codegen
 
 
+@intrinsic
+def parent_pid(typingctx):
+    """getppid() (libc): a worker whose loop process died gets reparented, and notices."""
+    def codegen(context, builder, signature, args):
+        return builder.call(_libc(builder, "getppid", _I32, []), [])
+    return types.int32(), codegen
+
+
 def ctl_words(n_workers: int) -> int:
     """Length (int64 words) of the control segment for n_workers."""
     return F.CTL_LINE * (1 + n_workers)

@@ -100,6 +100,7 @@ def _garbage(url, n_each):
             data[0] = frame_crc(0x101, bytes(data)) ^ 0x5A  # never the right CRC
             bus.send(can.Message(arbitration_id=0x101, data=bytes(data),
                                  is_extended_id=False))
+        time.sleep(0.5)  # python-can-remote sends asynchronously: let the queue drain
     finally:
         bus.shutdown()
 
@@ -132,8 +133,8 @@ def test_daemon_bridges_ecu_over_zenoh(tmp_path):
         seen["start"] = cl.ctl("start", {}, rig="e2e")
         seen["telemetry"] = cl.subscribe("simrt/e2e/telemetry/state", 5, 10.0)
         time.sleep(1.5)
-        _garbage(sup.bridges.server.url, 200)
-        time.sleep(3.0)
+        _garbage(sup.bridges.server.url, 200)  # takes 0.5 s more to let its queue drain
+        time.sleep(2.5)
         seen["kill_steps"] = cl.ctl("status", {}, rig="e2e")["result"]["steps"]
         sup.bridges.ecu_proc.kill()  # the ECU process dies mid-run
         time.sleep(1.0)
@@ -158,7 +159,7 @@ def test_daemon_bridges_ecu_over_zenoh(tmp_path):
     assert len(tel) == 5 and tel[-1]["v"] > 0
     # CAN: the burst rejected by reason, counted exactly; the ECU loss seen as stale
     cb = sup.summary["bridges"]["can_bridge"]
-    assert cb["rx_rejected"]["unknown_id"] == 200
+    assert cb["rx_rejected"]["unknown_id"] == 200, cb
     assert cb["rx_rejected"]["bad_length"] == 200
     assert cb["rx_rejected"]["bad_crc"] + cb["rx_rejected"]["bad_counter"] >= 195
     assert cb["rx_ok"] > 100 and cb["tx"] > 100
