@@ -29,17 +29,22 @@ def _axles(tr: dict) -> int:
     return sum(1 for k in tr if k.startswith("slip["))
 
 
+def axle_stats(slip: np.ndarray, wsp: np.ndarray, dt: float) -> list[dict]:
+    """Per axle: largest slip, time sliding (slip > SLIDE_SLIP), vented and held (s).
+    slip, wsp: (samples, axles) sampled every dt (s)."""
+    return [{"axle": k, "max_slip": float(slip[:, k].max()),
+             "slide_time_s": float((slip[:, k] > SLIDE_SLIP).sum() * dt),
+             "vent_time_s": float((wsp[:, k] == 2).sum() * dt),
+             "hold_time_s": float((wsp[:, k] == 1).sum() * dt)} for k in range(slip.shape[1])]
+
+
 def summarise(path, daemon: dict) -> dict:
     """The run summary (``--json-summary``) from the recording and the daemon's summary."""
     tr = trace(path)
     dt = float(np.median(np.diff(tr["t"]))) if len(tr["t"]) > 1 else 0.0
-    axles = []
-    for k in range(_axles(tr)):
-        slip, wsp = tr[f"slip[{k}]"], tr[f"wsp[{k}]"]
-        axles.append({"axle": k, "max_slip": float(slip.max()),
-                      "slide_time_s": float((slip > SLIDE_SLIP).sum() * dt),
-                      "vent_time_s": float((wsp == 2).sum() * dt),
-                      "hold_time_s": float((wsp == 1).sum() * dt)})
+    n = _axles(tr)
+    axles = axle_stats(np.column_stack([tr[f"slip[{k}]"] for k in range(n)]),
+                       np.column_stack([tr[f"wsp[{k}]"] for k in range(n)]), dt)
     can = daemon.get("bridges", {}).get("can_bridge", {})
     rt = daemon.get("rt", {})
     return {"stopping_distance_m": float(tr["s"][-1] - tr["s"][0]),
@@ -50,7 +55,8 @@ def summarise(path, daemon: dict) -> dict:
             "can": {"rx_ok": can.get("rx_ok"), "rx_rejected": can.get("rx_rejected", {}),
                     "tx": can.get("tx"), "stale_events": can.get("stale_events")},
             "rt": {k: rt.get(k) for k in ("lateness_us", "compute_us", "overruns",
-                                          "missed_periods", "degraded", "layout")},
+                                          "missed_periods", "degraded", "worker_losses",
+                                          "rejoined", "lost_workers", "layout")},
             "mcap": str(path), "slide_slip": SLIDE_SLIP}
 
 

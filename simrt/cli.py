@@ -215,13 +215,12 @@ def cmd_run(a) -> int:
         print(f"{summ['sim_time_s']:.3f} s simulated in {summ['wall_s']:.2f} s "
               f"(x{summ['realtime_factor']} real time), status {summ['status_flags'] or 'ok'}")
         if rts is not None:
-            from simrt.report import percentiles_text
+            from simrt.report import degraded_text, percentiles_text
 
             print(f"  {rts['layout']} ({rts['wait']}), {rts['mode']}: compute "
                   f"p50/p99/p99.9/max {percentiles_text(rts['compute_us'])} us, lateness "
                   f"{percentiles_text(rts['lateness_us'])} us, {rts['overruns']} overruns"
-                  + (f", DEGRADED (lost {', '.join(rts['lost_workers'])})"
-                     if rts["degraded"] else ""))
+                  + degraded_text(rts))
             for w in rts["warnings"]:
                 print(f"  host: {w}", file=sys.stderr)
         for w in summ["wheels"]:

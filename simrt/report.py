@@ -42,3 +42,15 @@ def percentiles_text(p: dict) -> str:
     """'p50/p99/p99.9/max' of a percentile dict (µs), '-' where there is none."""
     return "/".join("-" if p.get(k) is None else f"{p[k]:.0f}"
                     for k in ("p50", "p99", "p99.9", "max"))
+
+
+def degraded_text(rt: dict) -> str:
+    """", DEGRADED (...)" for RT stats that lost a worker (how often, rejoined, still lost)."""
+    if not rt.get("degraded"):
+        return ""
+    parts = [f"worker lost {rt.get('worker_losses', 0)}x"]
+    if rt.get("rejoined"):
+        parts.append(f"replaced {rt['rejoined']}x")
+    if rt.get("lost_workers"):
+        parts.append(f"inline now: {', '.join(rt['lost_workers'])}")
+    return f", DEGRADED ({', '.join(parts)})"

@@ -79,7 +79,7 @@ def hil_job(sc: Scenario, path, out: Path, no_wsp: bool, json_summary: bool) -> 
     from rich.table import Table
 
     from simrt import braking
-    from simrt.report import console, percentiles_text
+    from simrt.report import console, degraded_text, percentiles_text
     from simrt.runtime.supervisor import Supervisor, load_rig
 
     cfg = load_rig(resolve(path, sc.hil.rig))
@@ -117,7 +117,7 @@ def hil_job(sc: Scenario, path, out: Path, no_wsp: bool, json_summary: bool) -> 
         p = percentiles_text
         console.print(f"RT ({rt['layout']}): lateness p50/p99/p99.9/max "
                       f"{p(rt['lateness_us'])} us, compute {p(rt['compute_us'])} us, "
-                      f"{rt['overruns']} overruns" + (", DEGRADED" if rt["degraded"] else ""))
+                      f"{rt['overruns']} overruns" + degraded_text(rt))
     console.print(f"recording {rec}\nplot and summary in {out}/")
     return code
 

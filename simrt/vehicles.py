@@ -2,7 +2,7 @@
 
 Three topologies, by the sections a file has:
 - ``[carbody]`` + ``[bogie]`` + ``[wheelset]``: a bogie vehicle (primary per axlebox,
-  secondary per side, anti-roll bar, optional yaw dampers);
+  secondary per side, anti-roll bar, optional yaw dampers, traction rods, bump stops);
 - ``[carbody]`` + ``[wheelset]`` without a bogie: a two-axle wagon (primary per axlebox
   between carbody and wheelset, optional dry friction, seed 002);
 - ``[frame]`` + ``[wheelset]``: wheelsets suspended from a frame moving with the track at the
@@ -73,6 +73,14 @@ class YawDamper(_Strict):
     height_m: Annotated[float, Field(ge=0)] = 0.9
 
 
+class TractionRod(_Strict):
+    """Longitudinal link carbody - bogie at the bogie centre (traction rod or centre pivot)."""
+
+    stiffness_n_m: Pos
+    damping_ns_m: Annotated[float, Field(ge=0)] = 0.0
+    height_m: Annotated[float, Field(ge=0)] = 0.6
+
+
 class BumpStop(_Strict):
     clearance_m: Pos
     stiffness_n_m: Pos
@@ -109,6 +117,7 @@ class VehicleCfg(_Strict):
     primary: Stage
     secondary: Secondary | None = None
     yaw_damper: YawDamper | None = None
+    traction_rod: TractionRod | None = None
     bump_stop: BumpStop | None = None
     brakes: Brakes = Brakes()
     track_flex: TrackFlex | None = None
@@ -211,6 +220,13 @@ def build_vehicle(cfg: VehicleCfg, path) -> Vehicle:
                 elems.append(_element(3, top, b, (xb, 0, 0), (0, 0, 0),
                                       p=(sec.anti_roll_nm_rad, 0, 0)))
                 enames.append(f"anti-roll bar {names[b]}")
+            if cfg.traction_rod is not None:
+                tr = cfg.traction_rod
+                pi = (xb, 0.0, tr.height_m - cfg.carbody.cog_height_m)
+                pj = (0.0, 0.0, tr.height_m - cfg.bogie.cog_height_m)
+                elems.append(_element(0, top, b, pi, pj, (tr.stiffness_n_m, 0, 0),
+                                      (tr.damping_ns_m, 0, 0)))
+                enames.append(f"traction rod {names[b]}")
             if cfg.bump_stop is not None:
                 pi = (xb, 0.0, sec.height_m - cfg.carbody.cog_height_m)
                 pj = (0.0, 0.0, sec.height_m - cfg.bogie.cog_height_m)

@@ -108,7 +108,11 @@ def test_derailment_limits_are_flagged(wagon):
     scal[F.M_CLIMB_LAT] = 0.014
     disturb(m, d, 0.010)  # 10 mm: flange against the widened rail, within 15 + 14 mm
     assert not run_steps(m.M, d, 10)[1] & F.STATUS_DERAIL
-    scal[F.M_CLIMB_LAT] = -0.006  # below the widening: now flagged
+    x, bodies, ws = m.state(d), m.M[1], m.M[2]
+    y = max(abs(x[int(bodies[int(ws[w, F.W_BODY]), F.B_STATE]) + F.D_Y])
+            for w in range(ws.shape[0]))
+    assert 0.005 < y < 0.015  # the lateral position in the widened gauge is free: ~10 mm
+    scal[F.M_CLIMB_LAT] = y - 0.015 - 0.001  # just below it, counted from the widening
     assert run_steps(m.M, d, 1)[1] & F.STATUS_DERAIL
     scal[F.M_CLIMB_LAT] = 1.0
     scal[F.M_CLIMB_ROLL] = 1e-9  # any roll

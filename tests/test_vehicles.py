@@ -70,3 +70,28 @@ def test_topology_rules(tmp_path):
         'wheelrail = "../wheelrail/', WR_DIR))
     with pytest.raises(ConfigError, match="semi_wheelbase_m"):
         load_vehicle(p)
+
+
+def test_traction_rods_carry_the_brake_force_to_the_carbody():
+    """Manchester vehicle 1 gets a traction rod per bogie (not a benchmark value): braking at
+    5 bar the bogies sit ~2 mm behind their centres, not ~50 mm on the secondary's shear
+    stiffness alone, and do not ring at the 1.1 Hz bogie-on-secondary mode."""
+    from simrt.core.step import run as run_steps
+    from simrt.sim import from_files
+
+    v = load_vehicle(VEH / "manchester_vehicle1.toml")
+    rods = [e for e, n in zip(v.susp, v.susp_names, strict=True) if n.startswith("traction rod")]
+    assert len(rods) == 2 and all(e[F.S_KY] == e[F.S_KZ] == 0 for e in rods)
+    model, d = from_files(VEH / "manchester_vehicle1.toml", ROOT / "tracks" / "straight.toml",
+                          30.0, mu=0.2)
+    lay = model.layout
+    lay.view(d, "in_global")[0, F.GI_BRAKE_DEMAND] = 5e5
+    xo = lay.blocks["state"].offset
+    cb, bg = (int(model.M[1][model.body_names.index(n), F.B_STATE]) for n in ("carbody", "bogie1"))
+    rel = []
+    for _ in range(400):  # 4 s
+        run_steps(model.M, d, 20)
+        rel.append(d[xo + bg + F.D_X] - d[xo + cb + F.D_X])
+    late = np.array(rel[200:])  # once the pressure has built up (fill 1.5 s)
+    assert -5e-3 < late.mean() < -0.5e-3  # behind: the brake force pulls the bogie back
+    assert np.ptp(late) < 1e-3

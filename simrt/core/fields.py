@@ -264,7 +264,7 @@ N_KIN = len(KIN_FIELDS)
 
 # Control segment of the real-time runtime (int64 words). The dynamics process publishes a
 # stage (its offsets, then the sequence number with release); each contact worker owns one
-# 64-byte line with its done counter: the header line, then one line per worker.
+# 64-byte line with its done counter: the header (whole lines), then one line per worker.
 CTL_LINE = 8  # int64 words per cache line
 CTL_FIELDS = (
     ("seq", "-", "sequence number of the published stage (release store by the dynamics)"),
@@ -275,7 +275,9 @@ CTL_FIELDS = (
     ("n_workers", "-", "worker lines that follow the header"),
     ("stop", "-", "stop request to the loop (supervisor -> loop; written once)"),
     ("wake_ns", "ns", "deadline of the next step (0: afap); idle workers may sleep to it"),
+    ("busy", "-", "bit mask of the workers the published stage is for (others skip it)"),
 )
+CTL_HEAD = CTL_LINE * -(-len(CTL_FIELDS) // CTL_LINE)  # words before worker 0's line
 WORKER_FIELDS = (
     ("done", "-", "sequence number of the last stage this worker finished (release store)"),
     ("state", "-", "0 starting, 1 ready, 2 gone (quit or evicted)"),

@@ -33,6 +33,7 @@ def _probe(ctl, nwk, n, spin, out):
         t0 = clock_ns()
         seq = ctl[F.X_SEQ] + 1
         ctl[F.X_STAGE] = 1  # not a step's last stage: the workers never sleep
+        ctl[F.X_BUSY] = (1 << nwk) - 1
         store_release(ctl, F.X_SEQ, seq)
         for j in range(nwk):
             _wait_done(ctl, j, seq, spin, t0 + 1_000_000_000)

@@ -10,7 +10,9 @@ arithmetic is the inline step's, in the same order, so every layout gives the sa
 A worker that has not answered within ``timeout_ns`` of the wait's start is evicted: it is
 killed (SIGKILL) and given KILL_GRACE_NS to be gone, so a stalled but living worker can
 never write into the shared Data again; its wheels are then computed inline from then on
-(degraded, the same bits) and its bit is set in the lost mask.
+(degraded, the same bits) and its bit is set in the lost mask. The policy ``respawn`` starts
+a replacement (``workers.Pool``); each stage names the workers it is for (``X_BUSY``), so the
+replacement computes nothing until its wheels are handed back between chunks.
 """
 
 from numba import njit
@@ -31,19 +33,31 @@ from simrt.runtime.shm import (
 
 READY, GONE = 1, 2
 KILL_GRACE_NS = 200_000  # after SIGKILL: the kernel has stopped the worker well before this
+STALL_NS = 1_000_000  # 64 polls take ~0.1 ms: a longer gap means this process was stopped
 
 
 @njit(cache=True)
 def _wait_done(ctl, k, seq, spin, deadline_ns):
-    """Wait until worker k has finished stage seq; False once deadline_ns has passed."""
-    at = F.CTL_LINE * (1 + k) + F.WK_DONE
+    """Wait until worker k has finished stage seq; False once deadline_ns has passed.
+
+    Time this process did not run (a gap over STALL_NS between two clock reads: the host
+    stopped it too, e.g. a VM stall) moves the deadline on: only time the worker had to
+    answer counts against it.
+    """
+    at = F.CTL_HEAD + F.CTL_LINE * k + F.WK_DONE
     i = 0
+    prev = clock_ns()
     while load_acquire(ctl, at) < seq:
         i += 1
         if not spin:
             cpu_yield()
-        if (i & 63) == 0 and clock_ns() > deadline_ns:
-            return load_acquire(ctl, at) >= seq
+        if (i & 63) == 0:
+            now = clock_ns()
+            if now - prev > STALL_NS:
+                deadline_ns += now - prev
+            prev = now
+            if now > deadline_ns:
+                return load_acquire(ctl, at) >= seq
     return True
 
 
@@ -64,6 +78,7 @@ def stage(M, d, ctl, owner, xo, dxo, stg, spin, timeout_ns):
         ctl[F.X_XO] = xo
         ctl[F.X_DXO] = dxo
         ctl[F.X_STAGE] = stg
+        ctl[F.X_BUSY] = busy
         store_release(ctl, F.X_SEQ, seq)
     for k in range(owner.shape[0]):
         if owner[k] < 0:
@@ -74,7 +89,7 @@ def stage(M, d, ctl, owner, xo, dxo, stg, spin, timeout_ns):
         for j in range(nwk):
             if busy & (1 << j) and not _wait_done(ctl, j, seq, spin, deadline):
                 lost |= 1 << j
-                base = F.CTL_LINE * (1 + j)
+                base = F.CTL_HEAD + F.CTL_LINE * j
                 store_release(ctl, base + F.WK_STATE, GONE)
                 if ctl[base + F.WK_PID] > 0:  # a stalled worker must not write again
                     kill_pid(ctl[base + F.WK_PID], 9)
@@ -123,7 +138,7 @@ def serve(M, d, ctl, k, wheels, spin, margin_ns):
     Ends on the quit command, when the dynamics has evicted it, or when its loop process is
     gone (it was reparented). Returns stages served.
     """
-    base = F.CTL_LINE * (1 + k)
+    base = F.CTL_HEAD + F.CTL_LINE * k
     ppid = parent_pid()
     polls = 0
     last_stage = 5 if M[0][F.M_METHOD] == 1.0 else 3
@@ -149,6 +164,9 @@ def serve(M, d, ctl, k, wheels, spin, margin_ns):
             continue
         if load_acquire(ctl, base + F.WK_STATE) == GONE:  # evicted while it stalled
             break
+        last = seq
+        if not (ctl[F.X_BUSY] >> k) & 1:  # not for this worker (e.g. not handed wheels yet)
+            continue
         xo, dxo, stg = ctl[F.X_XO], ctl[F.X_DXO], ctl[F.X_STAGE]
         idle = stg == last_stage
         for j in range(wheels.shape[0]):
@@ -156,5 +174,4 @@ def serve(M, d, ctl, k, wheels, spin, margin_ns):
         served += 1
         ctl[base + F.WK_BEATS] = served
         store_release(ctl, base + F.WK_DONE, seq)
-        last = seq
     return served

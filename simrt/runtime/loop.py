@@ -119,7 +119,7 @@ def _record(d, rts, dec, tel_idx, rec, tr_c, tr_b, trow, kr_c, kr_b, cr_c, cr_b,
         push(cr_c, cr_b, crow)
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)  # no GIL held: a respawn thread may run between steps
 def run_rt(M, d, ctl, owner, rts, hc, hl, n, tel_idx, tel, dec, io, iolock, iomap, rec,
            tr_c, tr_b, trow, ir_c, ir_b, irow, kr_c, kr_b, cr_c, cr_b, crow):
     """Up to n steps at the period of rts (afap when 0); returns the steps done.
@@ -136,6 +136,8 @@ def run_rt(M, d, ctl, owner, rts, hc, hl, n, tel_idx, tel, dec, io, iolock, ioma
     last = hc.shape[0] - 1
     rows = 0
     rts[F.RT_REASON] = F.END_DONE
+    if period > 0:  # idle workers sleep until just before it
+        store_release(ctl, F.X_WAKE_NS, rts[F.RT_NEXT_NS])
     i = 0
     while i < n:
         if load_acquire(ctl, F.X_STOP) != 0:
@@ -143,7 +145,6 @@ def run_rt(M, d, ctl, owner, rts, hc, hl, n, tel_idx, tel, dec, io, iolock, ioma
             break
         if period > 0:
             deadline = rts[F.RT_NEXT_NS]
-            store_release(ctl, F.X_WAKE_NS, deadline + period)  # idle workers sleep to it
             t0 = _wait(deadline, rts[F.RT_SPIN_NS])
             late = t0 - deadline
         else:
@@ -186,6 +187,10 @@ def run_rt(M, d, ctl, owner, rts, hc, hl, n, tel_idx, tel, dec, io, iolock, ioma
             else:
                 rts[F.RT_CONSECUTIVE] = 0
             rts[F.RT_NEXT_NS] = nxt
+            # Only now, with the overrun skip applied: a worker reading it early sees this
+            # step's deadline (past, so it polls on); published before the step, it slept
+            # through the next step's start after every overrun (a full period lost each).
+            store_release(ctl, F.X_WAKE_NS, nxt)
         if status & F.STATUS_NAN:
             rts[F.RT_REASON] = F.END_NAN
             break
@@ -276,6 +281,7 @@ class Loop:
         dt = self.model.settings["dt"]
         pol = self.layout.policy
         self.rts = np.zeros(len(F.RT_FIELDS), dtype=np.int64)
+        self.worker_losses = self.rejoined = 0
         self.rts[F.RT_PERIOD_NS] = round(dt * 1e9) if self.realtime else 0
         self.rts[F.RT_SPIN_NS] = round(self.layout.realtime.spin_us * 1e3)
         tmo = pol.loss_timeout_periods * dt if self.realtime else pol.afap_loss_timeout_s
@@ -348,8 +354,7 @@ class Loop:
             if self.session is not None:
                 self.session.rt(int(self.data.array[1]), float(self.data.array[0]), self.rts)
             if self.rts[F.RT_LOST]:
-                for name in self.pool.reap(int(self.rts[F.RT_LOST])):
-                    self._event("worker-lost", name)
+                self._losses(int(self.rts[F.RT_LOST]))
             reason = int(self.rts[F.RT_REASON])
             if reason != F.END_DONE:
                 self.state = "stopped" if reason == F.END_STOP else "faulted"
@@ -392,6 +397,22 @@ class Loop:
             self.port.write_rig(True, self.rig_safe)
         self._event("safe-state", why)
 
+    def _losses(self, mask: int) -> None:
+        """Reap the workers the step evicted; with ``respawn``, replace them and hand the
+        wheels of the ready replacements back (their bits leave the lost mask)."""
+        for name in self.pool.reap(mask):
+            self.worker_losses += 1
+            self._event("worker-lost", name)
+        if self.layout.policy.worker_loss != "respawn":
+            return
+        for k in self.pool.rejoin():
+            self.rts[F.RT_LOST] &= ~(1 << k)
+            self.rejoined += 1
+            self._event("worker-rejoined", self.layout.workers[k].name)
+        for k in range(len(self.layout.workers)):
+            if mask & (1 << k) and int(self.rts[F.RT_LOST]) & (1 << k):
+                self.pool.respawn(k)
+
     def request_stop(self) -> None:
         """Ask the running loop to stop after its current step (any thread)."""
         self.ctl.array[F.X_STOP] = 1
@@ -412,7 +433,9 @@ class Loop:
                                  "contact_loss": int(r[F.RT_N_LOSS]),
                                  "kernel": int(r[F.RT_N_KERNEL])},
                 "worst_consecutive_overruns": int(r[F.RT_WORST_CONSECUTIVE]),
-                "degraded": bool(lost), "lost_workers": lost,
+                "degraded": bool(lost) or self.worker_losses > 0, "lost_workers": lost,
+                "worker_losses": self.worker_losses, "rejoined": self.rejoined,
+                "respawn_failed": list(self.pool.failed) if self.pool else [],
                 "workers": len(self.layout.workers), "state": self.state,
                 "end": REASONS[int(r[F.RT_REASON])],
                 "host": [{"name": a.name, "ok": a.ok, "detail": a.detail}

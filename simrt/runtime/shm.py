@@ -184,12 +184,12 @@ def parent_pid(typingctx):
 
 def ctl_words(n_workers: int) -> int:
     """Length (int64 words) of the control segment for n_workers."""
-    return F.CTL_LINE * (1 + n_workers)
+    return F.CTL_HEAD + F.CTL_LINE * n_workers
 
 
 def worker_base(k: int) -> int:
     """Index of worker k's first word in the control segment."""
-    return F.CTL_LINE * (1 + k)
+    return F.CTL_HEAD + F.CTL_LINE * k
 
 
 class Segment:

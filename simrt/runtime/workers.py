@@ -5,6 +5,12 @@ wheels (wheel index 2 w + 0 left / 1 right, w the wheelset from the front). Whee
 vehicle does not have are ignored; wheels no process lists are computed by the dynamics
 process. Workers are spawned (never forked: the loop process holds locked memory and
 compiled state), attach the shared segments and serve stages until told to quit.
+
+Worker loss (``[policy] worker_loss``): ``inline`` computes a lost worker's wheels in the
+dynamics process from then on; ``safe-stop`` faults the loop; ``respawn`` does what ``inline``
+does and starts a replacement process from a helper thread (ordinary priority, so the loop
+keeps its deadlines while Python spawns it), whose wheels go back to it between chunks once
+it is ready (``Pool.rejoin``). Every layout gives the same bits, so neither changes the run.
 """
 
 from __future__ import annotations
@@ -12,6 +18,7 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import signal
+import threading
 import time
 import warnings
 from pathlib import Path
@@ -45,7 +52,7 @@ class RealtimeCfg(_Strict):
 class PolicyCfg(_Strict):
     overrun: Literal["continue", "safe-stop"] = "continue"
     overrun_consecutive: Annotated[int, Field(ge=1)] = 10
-    worker_loss: Literal["inline", "safe-stop"] = "inline"
+    worker_loss: Literal["inline", "safe-stop", "respawn"] = "inline"
     loss_timeout_periods: Annotated[float, Field(gt=0, le=100)] = 2.0
     afap_loss_timeout_s: Annotated[float, Field(gt=0, le=60)] = 1.0
 
@@ -127,24 +134,28 @@ class Pool:
         self.owner = owners(layout, n_wheels)
         self.procs: list[mp.Process] = []
         self.lost: set[int] = set()
+        self._spawning: dict[int, mp.Process | Exception | None] = {}
+        self.failed: list[str] = []  # replacements that did not start
 
     @property
     def spin(self) -> bool:
         return self.layout.wait == "spin"
 
+    def _spawn(self, k: int) -> mp.Process:
+        w, c = self.layout.workers[k], self.ctl.array
+        wheels = [x for x in w.wheels if x < self.owner.shape[0]]
+        p = mp.get_context("spawn").Process(
+            target=_worker_main, name=f"simrt-{w.name}", daemon=True,
+            args=(k, self.M, self.data.name, self.data.array.shape[0], self.ctl.name,
+                  c.shape[0], wheels, self.spin, w.cpu if self.realtime else None,
+                  self.layout.realtime.worker_priority if self.realtime else 0))
+        p.start()
+        return p
+
     def start(self, timeout_s: float = 120.0) -> None:
-        ctx = mp.get_context("spawn")
         c = self.ctl.array
         c[F.X_N_WORKERS] = len(self.layout.workers)
-        for k, w in enumerate(self.layout.workers):
-            wheels = [x for x in w.wheels if x < self.owner.shape[0]]
-            p = ctx.Process(target=_worker_main, name=f"simrt-{w.name}", daemon=True,
-                            args=(k, self.M, self.data.name, self.data.array.shape[0],
-                                  self.ctl.name, c.shape[0], wheels, self.spin,
-                                  w.cpu if self.realtime else None,
-                                  self.layout.realtime.worker_priority if self.realtime else 0))
-            p.start()
-            self.procs.append(p)
+        self.procs = [self._spawn(k) for k in range(len(self.layout.workers))]
         t_end = time.monotonic() + timeout_s
         for k, p in enumerate(self.procs):
             while c[shm.worker_base(k) + F.WK_STATE] != 1:
@@ -157,6 +168,52 @@ class Pool:
                     raise RuntimeError(f"contact worker {self.layout.workers[k].name} not "
                                        f"ready after {timeout_s:g} s")
                 time.sleep(0.01)
+
+    def respawn(self, k: int) -> None:
+        """Start a replacement for lost worker k (reaped) from a helper thread; it serves
+        nothing until ``rejoin`` hands its wheels back."""
+        if k in self._spawning:
+            return
+        base = shm.worker_base(k)
+        c = self.ctl.array
+        c[base + F.WK_PID] = 0
+        c[base + F.WK_STATE] = 0
+        c[base + F.WK_DONE] = c[F.X_SEQ]
+        self._spawning[k] = None
+
+        def go():
+            try:  # the thread inherits the loop's FIFO priority: spawning must not hold it
+                os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+            except (OSError, AttributeError):
+                pass
+            try:
+                self._spawning[k] = self._spawn(k)
+            except Exception as e:  # noqa: BLE001 (reported; the wheels stay inline)
+                self._spawning[k] = e
+
+        threading.Thread(target=go, name=f"respawn-{k}", daemon=True).start()
+
+    def rejoin(self) -> list[int]:
+        """Hand the wheels back to replacements that are ready (between chunks only); their
+        indices. A replacement that failed to start is dropped (its wheels stay inline)."""
+        back = []
+        for k, p in list(self._spawning.items()):
+            if isinstance(p, Exception) or (p is not None and not p.is_alive()):
+                del self._spawning[k]
+                self.failed.append(f"{self.layout.workers[k].name}: {p!r}")
+                continue
+            if p is None or self.ctl.array[shm.worker_base(k) + F.WK_STATE] != 1:
+                continue
+            del self._spawning[k]
+            old, self.procs[k] = self.procs[k], p
+            old.join(0)
+            w = self.layout.workers[k]
+            for x in w.wheels:
+                if x < self.owner.shape[0]:
+                    self.owner[x] = k
+            self.lost.discard(k)
+            back.append(k)
+        return back
 
     def pids(self) -> list[int]:
         return [p.pid for p in self.procs]
@@ -176,7 +233,12 @@ class Pool:
         """Tell the workers to quit, wait for them (kill what does not exit)."""
         if self.ctl.array is not None:
             self.ctl.array[F.X_CMD] = 1
-        for p in self.procs:
+        t_end = time.monotonic() + 10
+        while any(p is None for p in self._spawning.values()) and time.monotonic() < t_end:
+            time.sleep(0.01)  # a replacement still being spawned: wait for it, then stop it
+        procs = self.procs + [p for p in self._spawning.values() if isinstance(p, mp.Process)]
+        self._spawning = {}
+        for p in procs:
             p.join(5)
             if p.is_alive():
                 p.kill()

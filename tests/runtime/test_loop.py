@@ -104,3 +104,34 @@ def test_inputs_and_outputs_go_through_the_snapshots(single):
         assert loop.stats()["input_busy"] == 0
     finally:
         loop.close()
+
+
+def test_idle_workers_are_told_the_deadline_after_the_overrun_skip(single):
+    """X_WAKE_NS is the deadline the loop will really start the next step at: after an
+    overrun (periods skipped) a worker sleeping to a stale one would miss the next step."""
+    model, d0 = single
+    loop = L.Loop(model, d0, layout("inline"), realtime=True)
+    loop.arm()
+    loop.rts[F.RT_PERIOD_NS] = 1000  # 1 us: every step overruns and skips periods
+    loop.run(20, np.zeros(1, np.int64), 0)
+    wake, nxt = int(loop.ctl.array[F.X_WAKE_NS]), int(loop.rts[F.RT_NEXT_NS])
+    missed = loop.stats()["missed_periods"]
+    loop.close()
+    assert missed > 0 and wake == nxt
+
+
+def test_two_core_keeps_pace_after_overruns(wagon):
+    """Each chunk starts late (the callback sleeps 3 ms): the loop overruns there, and the
+    worker must be awake for the step after it, not sleep a period through it (tolerant:
+    median compute well under the period; the bug made it a period plus the step)."""
+    lay = layout("two-core")
+    lay = lay.model_copy(update={"policy": lay.policy.model_copy(
+        update={"worker_loss": "inline", "loss_timeout_periods": 100})})
+    model, d0 = wagon
+    loop = L.Loop(model, d0, lay, realtime=True)
+    loop.arm()
+    loop.run(800, np.zeros(1, np.int64), 0, on_chunk=lambda lp: time.sleep(0.003), chunk=50)
+    st = loop.stats()
+    loop.close()
+    assert st["overruns"] >= 10 and st["steps"] == 800
+    assert st["compute_us"]["p50"] < 0.8 * st["period_us"]

@@ -122,3 +122,39 @@ def test_a_stalled_worker_is_killed_before_its_wheels_go_inline(wagon):
     assert proc.exitcode == -signal.SIGKILL  # killed by the loop on eviction
     assert stats["degraded"] and stats["lost_workers"] == ["contact-1"]
     assert sha == _reference(wagon, n)
+
+
+@pytest.mark.parametrize("name,victim", [("two-core", 0), ("rtcontact-8core", 3)])
+def test_respawn_replaces_a_lost_worker_and_hands_its_wheels_back(wagon, name, victim):
+    """Policy respawn: the killed worker's wheels go inline, a replacement starts, serves
+    nothing while the other workers go on (X_BUSY) and takes its wheels back once ready;
+    the bits stay the inline ones throughout."""
+    import time
+
+    from simrt.runtime import shm
+
+    pol = layout(name).policy.model_copy(update={"afap_loss_timeout_s": 0.2,
+                                                 "worker_loss": "respawn"})
+    lay = layout(name, wait="yield", policy=pol)
+    seen = {"killed": None, "beats_after": 0}
+
+    def step(loop):
+        beats = int(loop.ctl.array[shm.worker_base(victim) + F.WK_BEATS])
+        if seen["killed"] is None and loop.rts[F.RT_STEPS] >= 10:
+            seen["killed"] = loop.pool.pids()[victim]
+            os.kill(seen["killed"], signal.SIGKILL)
+        elif ("worker-rejoined", lay.workers[victim].name) in loop.events:
+            seen["beats_after"] = beats  # the replacement's own count, from 0
+            seen["pids"] = loop.pool.pids()
+        elif seen["killed"] is not None:
+            time.sleep(0.02)  # give the replacement time to start (afap is too quick)
+
+    n = 400
+    sha, stats, loop = _run(wagon, lay, n, on_chunk=step)
+    names = [e for e in loop.events if e[0].startswith("worker-")]
+    assert names == [("worker-lost", lay.workers[victim].name),
+                     ("worker-rejoined", lay.workers[victim].name)]
+    assert stats["worker_losses"] == 1 and stats["rejoined"] == 1
+    assert stats["lost_workers"] == [] and stats["degraded"]  # degraded for a while
+    assert seen["beats_after"] > 0 and seen["killed"] not in seen["pids"]
+    assert sha == _reference(wagon, n)

@@ -6,14 +6,27 @@ tests; the thresholds below are plausible defaults, not values of any certified 
 Reference speed: follows the fastest axle upward at once, downward at most
 ``ref_decel_limit_mps2``: ``ref = max(fastest, ref_prev - ref_decel_limit * dt)``, so when all
 axles slide together the reference keeps decaying at a rate the vehicle can actually brake at
-and the slip becomes visible. Per axle: ``slip = (ref - v) / ref`` and the deceleration ``-dv/dt``
-through a first-order low-pass (``decel_filter_tau_s``). Rules, first match wins:
+and the slip becomes visible. Per axle: ``slip = (ref - v) / ref``, its rate, and the
+deceleration ``-dv/dt``, both through a first-order low-pass (``decel_filter_tau_s``). Rules,
+first match wins:
 
 - ref < ``min_ref_mps``: no action (standstill, slip undefined);
 - vent-time lockout active: none;
-- slip > ``slip_vent`` or decel > ``decel_vent_mps2``: vent;
+- vent if the axle slips and is not yet recovering: slip > ``slip_vent`` with the slip rate
+  above ``-slip_rate_recover``, or slip > ``slip_hold`` and still rising; or decel >
+  ``decel_vent_mps2``; or the axle is being probed (below);
 - slip > ``slip_hold`` or decel > ``decel_hold_mps2``: hold;
 - otherwise none (normal brake application).
+
+Venting until the axle recovers, rather than until its slip is back under a threshold, brings
+the pressure below the adhesion limit at once; holding at a pressure still above it lets the
+axle slide on.
+
+Reference recovery: when every axle slides together the fastest one is no measure of the
+vehicle's speed, and a controller that keeps the axles at the (extrapolated) reference keeps
+them all sliding. After the reference has been extrapolated for ``probe_after_s`` the fastest
+axle is vented until it has spun up to the vehicle's speed (it sets the reference and no longer
+accelerates); the reference then follows it back up and the others' slip shows.
 
 Lockout: an axle vented continuously for more than ``max_vent_s`` goes back to none and may not
 vent again until its slip falls below ``slip_hold`` (EN 15595 requires that WSP cannot release
@@ -46,6 +59,11 @@ class WspParams:
     # Derivative filter: with 10 ms samples and 0.01 km/h quantisation the raw derivative has
     # ~0.3 m/s^2 steps; 30 ms keeps the reaction within ~3 cycles.
     decel_filter_tau_s: float = 0.03
+    # Slip rate (1/s) below which a slipping axle counts as recovering: hold instead of vent.
+    slip_rate_recover: float = 0.2
+    # Reference recovery: after the reference has been extrapolated (every axle below it) this
+    # long, the fastest axle is vented until it has spun up to the vehicle's speed.
+    probe_after_s: float = 1.0
     max_vent_s: float = 3.0
     min_ref_mps: float = 0.5
 
@@ -63,8 +81,11 @@ class WspController:
         self.ref_mps: float | None = None
         self.decel_mps2 = np.zeros(n)
         self.slip = np.zeros(n)
+        self.slip_rate = np.zeros(n)
         self.vent_s = np.zeros(n)
         self.locked = np.zeros(n, bool)
+        self.extrap_s = 0.0
+        self.probe = -1
         self._v_prev: np.ndarray | None = None
 
     def update(self, axle_speeds_mps, dt_s: float) -> np.ndarray:
@@ -82,6 +103,7 @@ class WspController:
             self.ref_mps = fastest
         else:
             self.ref_mps = max(fastest, self.ref_mps - p.ref_decel_limit_mps2 * dt_s)
+        self.extrap_s = self.extrap_s + dt_s if fastest < self.ref_mps else 0.0
         # Filtered deceleration (positive when slowing down), 0 where unknown
         if self._v_prev is not None and dt_s > 0:
             raw = (self._v_prev - v) / dt_s
@@ -95,10 +117,17 @@ class WspController:
             self.vent_s[:] = 0.0
             self.locked[:] = False
             return cmd
-        self.slip = np.where(ok, (ref - v) / ref, 0.0)
-        s, d = self.slip, self.decel_mps2
-        vent = ok & ((s > p.slip_vent) | (d > p.decel_vent_mps2))
+        slip = np.where(ok, (ref - v) / ref, 0.0)
+        if dt_s > 0:
+            a = dt_s / (p.decel_filter_tau_s + dt_s)
+            self.slip_rate += a * ((slip - self.slip) / dt_s - self.slip_rate)
+        self.slip = slip
+        s, d, r = slip, self.decel_mps2, self.slip_rate
+        # vent while slipping and not yet recovering (the axle's slip still rising)
+        slipping = ((s > p.slip_vent) & (r > -p.slip_rate_recover)) | ((s > p.slip_hold) & (r > 0))
+        vent = ok & (slipping | (d > p.decel_vent_mps2))
         hold = ok & ((s > p.slip_hold) | (d > p.decel_hold_mps2))
+        self._probe(v, ok, ref, vent)
         # Lockout: cleared once the axle has recovered (slip below the hold threshold)
         self.locked &= ok & ~(s < p.slip_hold)
         self.vent_s = np.where(vent & ~self.locked, self.vent_s + dt_s, 0.0)
@@ -109,3 +138,17 @@ class WspController:
         cmd[vent] = VALVE_VENT
         cmd[self.locked] = VALVE_NONE
         return cmd
+
+    def _probe(self, v, ok, ref: float, vent) -> None:
+        """Reference recovery: start, continue (vent[k] set) or end the probe of one axle."""
+        p, k = self.p, self.probe
+        if k < 0 and self.extrap_s > p.probe_after_s:
+            k = self.probe = int(np.nanargmax(np.where(ok, v, -np.inf)))
+        if k < 0:
+            return
+        # spun up: it sets the reference and no longer accelerates
+        spun_up = v[k] >= ref and self.decel_mps2[k] > 0.0
+        if not ok[k] or spun_up or self.locked[k]:
+            self.probe, self.extrap_s = -1, 0.0
+        else:
+            vent[k] = True

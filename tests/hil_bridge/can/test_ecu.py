@@ -28,16 +28,21 @@ def _braking(t, v0=30.0, decel=1.0):
     return max(v0 - decel * t, 0.0)
 
 
-def test_wsp_slide_vent_then_hold_then_none():
-    c = WspController(4)
+def _slide(n_axles, axle, times, ratios, steps):
+    """Commands (steps, n_axles) while one axle runs at ratios (interpolated over times, s)
+    of the vehicle's speed, the vehicle braking at 1 m/s^2 from 30 m/s."""
+    c = WspController(n_axles)
     cmds = []
-    for k in range(300):
-        t = k * DT
-        vv = _braking(t)
-        # Axle index 2 slides: -20 % over 0.2 s, stays there 0.5 s, recovers over 0.5 s
-        f = np.interp(t, [1.0, 1.2, 1.7, 2.2], [1.0, 0.8, 0.8, 1.0])
-        cmds.append(c.update([vv, vv, vv * f, vv], DT))
-    cmds = np.array(cmds)
+    for k in range(steps):
+        v = np.full(n_axles, _braking(k * DT))
+        v[axle] *= np.interp(k * DT, times, ratios)
+        cmds.append(c.update(v, DT))
+    return np.array(cmds)
+
+
+def test_wsp_slide_vent_then_hold_then_none():
+    # Axle index 2 slides: -20 % over 0.2 s, stays there 0.5 s, recovers over 0.5 s
+    cmds = _slide(4, 2, [1.0, 1.2, 1.7, 2.2], [1.0, 0.8, 0.8, 1.0], 300)
     assert (cmds[:, [0, 1, 3]] == VALVE_NONE).all()
     ax = cmds[:, 2]
     assert (ax[:100] == VALVE_NONE).all()
@@ -195,3 +200,43 @@ def test_main_help():
     with pytest.raises(SystemExit) as e:
         main(["--help"])
     assert e.value.code == 0
+
+
+def test_wsp_vents_while_the_slip_rises_holds_while_it_falls():
+    """Between the hold and vent thresholds the slip's direction decides: rising -> vent
+    (holding a pressure above the adhesion limit lets the axle slide on), falling -> hold."""
+    # slip 0 -> 0.12 -> 0 at 0.04 /s: decelerations stay under the decel thresholds
+    cmds = _slide(2, 1, [0.5, 3.5, 4.0, 7.0], [1.0, 0.88, 0.88, 1.0], 600)[:, 1]
+    assert (cmds[:240] == VALVE_NONE).all()
+    rising, falling = cmds[260:345], cmds[410:490]  # slip > 0.08 on both stretches
+    assert (rising == VALVE_VENT).all()
+    assert (falling == VALVE_HOLD).all()
+    assert (cmds[510:] == VALVE_NONE).all()
+
+
+def _all_axles_sliding(params, seconds=10.0):
+    """A plant in which the pressure always exceeds the adhesion: braked or held, every
+    axle slides (decelerates 3 / 1 m/s^2 faster than the vehicle); vented, it spins up at
+    4 m/s^2 to the vehicle's speed. Vehicle: 30 m/s braking at 0.5 m/s^2. Largest true slip."""
+    c = WspController(2, params)
+    v = np.array([30.0, 30.0])
+    worst = 0.0
+    for k in range(int(seconds / DT)):
+        vveh = 30.0 - 0.5 * k * DT
+        cmd = c.update(v, DT)
+        a = np.where(cmd == VALVE_VENT, 4.0, np.where(cmd == VALVE_HOLD, -1.5, -3.5))
+        v = np.minimum(v + a * DT, vveh)
+        if k * DT > 1.0:
+            worst = max(worst, float((1.0 - v / vveh).max()))
+    return worst, c
+
+
+def test_wsp_reference_recovery_probe_finds_the_vehicle_speed():
+    """All axles sliding together: without the probe the reference decays at its limit
+    with the axles and the true slip runs away; the probe vents the fastest axle until it
+    runs at the vehicle's speed again, which bounds the true slip."""
+    no_probe, _ = _all_axles_sliding(WspParams(probe_after_s=1e9))
+    with_probe, c = _all_axles_sliding(WspParams())
+    assert no_probe > 0.35
+    assert with_probe < 0.2
+    assert c.ref_mps == pytest.approx(30.0 - 0.5 * 10.0, rel=0.1)
