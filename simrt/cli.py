@@ -23,6 +23,14 @@ def _dump(obj) -> None:
     print(json.dumps(obj, indent=2))
 
 
+def _show(a, rep, render) -> None:
+    """A report as JSON with --json, else as render(rep) prints it."""
+    if a.json:
+        _dump(rep)
+    else:
+        print(render(rep))
+
+
 def cmd_conicity(a) -> int:
     from simrt.conicity import contact_functions, equivalent_conicity, read_delta_r
 
@@ -244,10 +252,7 @@ def cmd_record(a) -> int:
     from simrt.record.check import check, render
 
     rep = check(a.file)
-    if a.json:
-        _dump(rep)
-    else:
-        print(render(rep))
+    _show(a, rep, render)
     return 0 if rep["ok"] else 1
 
 
@@ -255,10 +260,7 @@ def cmd_replay(a) -> int:
     from simrt.record.replay import render, replay
 
     rep = replay(a.file)
-    if a.json:
-        _dump(rep)
-    else:
-        print(render(rep))
+    _show(a, rep, render)
     return 0 if rep["ok"] or not a.verify else 1
 
 
@@ -291,10 +293,7 @@ def cmd_compare(a) -> int:
     rep = compare(a.a, a.b, topic=a.topic, tol=a.tol)
     if a.plot:
         plot(rep, a.plot)
-    if a.json:
-        _dump(rep)
-    else:
-        print(render(rep))
+    _show(a, rep, render)
     return 0
 
 

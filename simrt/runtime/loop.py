@@ -410,7 +410,7 @@ class Loop:
             self.rejoined += 1
             self._event("worker-rejoined", self.layout.workers[k].name)
         for k in range(len(self.layout.workers)):
-            if mask & (1 << k) and int(self.rts[F.RT_LOST]) & (1 << k):
+            if int(self.rts[F.RT_LOST]) & (1 << k):  # still lost: replace (once)
                 self.pool.respawn(k)
 
     def request_stop(self) -> None:

@@ -141,9 +141,13 @@ class Pool:
     def spin(self) -> bool:
         return self.layout.wait == "spin"
 
+    def _wheels(self, k: int) -> list[int]:
+        """Worker k's wheels that the vehicle has."""
+        return [x for x in self.layout.workers[k].wheels if x < self.owner.shape[0]]
+
     def _spawn(self, k: int) -> mp.Process:
         w, c = self.layout.workers[k], self.ctl.array
-        wheels = [x for x in w.wheels if x < self.owner.shape[0]]
+        wheels = self._wheels(k)
         p = mp.get_context("spawn").Process(
             target=_worker_main, name=f"simrt-{w.name}", daemon=True,
             args=(k, self.M, self.data.name, self.data.array.shape[0], self.ctl.name,
@@ -178,7 +182,6 @@ class Pool:
         c = self.ctl.array
         c[base + F.WK_PID] = 0
         c[base + F.WK_STATE] = 0
-        c[base + F.WK_DONE] = c[F.X_SEQ]
         self._spawning[k] = None
 
         def go():
@@ -207,10 +210,7 @@ class Pool:
             del self._spawning[k]
             old, self.procs[k] = self.procs[k], p
             old.join(0)
-            w = self.layout.workers[k]
-            for x in w.wheels:
-                if x < self.owner.shape[0]:
-                    self.owner[x] = k
+            self.owner[self._wheels(k)] = k
             self.lost.discard(k)
             back.append(k)
         return back

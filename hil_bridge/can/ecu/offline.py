@@ -59,6 +59,7 @@ def run_wsp(model: Model, d: np.ndarray, duration_s: float, params: WspParams | 
     per = max(1, int(round(cycle_s / model.settings["dt"])))
     ax, ai = lay.view(d, "out_axle"), lay.view(d, "in_axle")
     veh = lay.view(d, "out_veh")
+    t_at = lay.blocks["time"].offset
     n = ax.shape[0]
     ctl = WspController(n, params)
     q = speed_step_kmh() / 3.6
@@ -69,7 +70,7 @@ def run_wsp(model: Model, d: np.ndarray, duration_s: float, params: WspParams | 
         cmd = ctl.update(np.round(ax[:, F.AO_SPEED] / q) * q, cycle_s) if wsp else np.zeros(n)
         queue.append(cmd.astype(float))
         ai[:, F.AI_WSP] = queue.popleft()
-        rows.append((d[lay.blocks["time"].offset], veh[0, F.VO_S], veh[0, F.VO_V],
+        rows.append((d[t_at], veh[0, F.VO_S], veh[0, F.VO_V],
                      *ax[:, F.AO_SLIP], *ai[:, F.AI_WSP]))
         if veh[0, F.VO_V] < stop_below_m_s:
             break

@@ -105,9 +105,9 @@ class WspController:
             self.ref_mps = max(fastest, self.ref_mps - p.ref_decel_limit_mps2 * dt_s)
         self.extrap_s = self.extrap_s + dt_s if fastest < self.ref_mps else 0.0
         # Filtered deceleration (positive when slowing down), 0 where unknown
+        a = dt_s / (p.decel_filter_tau_s + dt_s)  # low-pass weight of this sample
         if self._v_prev is not None and dt_s > 0:
             raw = (self._v_prev - v) / dt_s
-            a = dt_s / (p.decel_filter_tau_s + dt_s)
             good = ok & np.isfinite(self._v_prev)
             self.decel_mps2 = np.where(good, self.decel_mps2 + a * (raw - self.decel_mps2), 0.0)
         self._v_prev = v.copy()
@@ -119,7 +119,6 @@ class WspController:
             return cmd
         slip = np.where(ok, (ref - v) / ref, 0.0)
         if dt_s > 0:
-            a = dt_s / (p.decel_filter_tau_s + dt_s)
             self.slip_rate += a * ((slip - self.slip) / dt_s - self.slip_rate)
         self.slip = slip
         s, d, r = slip, self.decel_mps2, self.slip_rate
