@@ -89,8 +89,11 @@ def _run_driven(sup, drive):
 
 
 def _garbage(url, n_each):
-    """Frames every receiver must reject: unknown ids, wrong lengths, bad CRCs."""
+    """Frames every receiver must reject: unknown ids, wrong lengths, bad CRCs. Returns once
+    a second client has seen the last of them, so all are on the bus: closing a client with
+    unread input resets its connection, and the server loses what it had not read yet."""
     bus = can.Bus(interface="remote", channel=url)
+    probe = can.Bus(interface="remote", channel=url)
     rnd = random.Random(1)
     try:
         for _ in range(n_each):
@@ -100,9 +103,15 @@ def _garbage(url, n_each):
             data[0] = frame_crc(0x101, bytes(data)) ^ 0x5A  # never the right CRC
             bus.send(can.Message(arbitration_id=0x101, data=bytes(data),
                                  is_extended_id=False))
-        time.sleep(0.5)  # python-can-remote sends asynchronously: let the queue drain
+        t_end = time.monotonic() + 10.0
+        while True:
+            assert time.monotonic() < t_end, "the burst's last frame never reached the bus"
+            m = probe.recv(timeout=0.5)
+            if m is not None and m.arbitration_id == 0x101 and bytes(m.data) == bytes(data):
+                break
     finally:
         bus.shutdown()
+        probe.shutdown()
 
 
 # python-can-remote's server thread raises BrokenPipeError when the killed ECU's socket
@@ -133,7 +142,7 @@ def test_daemon_bridges_ecu_over_zenoh(tmp_path):
         seen["start"] = cl.ctl("start", {}, rig="e2e")
         seen["telemetry"] = cl.subscribe("simrt/e2e/telemetry/state", 5, 10.0)
         time.sleep(1.5)
-        _garbage(sup.bridges.server.url, 200)  # takes 0.5 s more to let its queue drain
+        _garbage(sup.bridges.server.url, 200)  # returns once the burst is on the bus
         time.sleep(2.5)
         seen["kill_steps"] = cl.ctl("status", {}, rig="e2e")["result"]["steps"]
         sup.bridges.ecu_proc.kill()  # the ECU process dies mid-run
