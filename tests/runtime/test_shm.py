@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
+from simrt.core import fields as F
 from simrt.runtime import shm
 from simrt.runtime.exchange import _wait_done
 from simrt.runtime.shm import (
@@ -39,8 +40,8 @@ def test_spin_loops_use_atomic_loads_and_release_stores():
     assert "store atomic i64" in ir and "release" in ir
     # the exchange's own wait loop, compiled afresh
     wait = njit(_wait_done.py_func)
-    ctl = np.zeros(16, np.int64)
-    ctl[8] = 5
+    ctl = np.zeros(shm.ctl_words(1), np.int64)
+    ctl[shm.worker_base(0) + F.WK_DONE] = 5  # worker 0 has finished stage 5
     assert wait(ctl, 0, 5, True, 0)
     text = wait.inspect_llvm(wait.signatures[0])
     assert "load atomic i64" in text and "acquire" in text
