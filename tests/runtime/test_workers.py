@@ -147,9 +147,9 @@ def test_respawn_replaces_a_lost_worker_and_hands_its_wheels_back(wagon, name, v
             seen["beats_after"] = beats  # the replacement's own count, from 0
             seen["pids"] = loop.pool.pids()
         elif seen["killed"] is not None:
-            time.sleep(0.02)  # give the replacement time to start (afap is too quick)
+            time.sleep(0.1)  # give the replacement time to start (afap is too quick)
 
-    n = 400
+    n = 1000  # up to ~10 s of chunks for the replacement to be ready
     sha, stats, loop = _run(wagon, lay, n, on_chunk=step)
     names = [e for e in loop.events if e[0].startswith("worker-")]
     assert names == [("worker-lost", lay.workers[victim].name),
