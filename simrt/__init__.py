@@ -3,6 +3,7 @@
 import hashlib
 import os
 import shutil
+import sys
 from pathlib import Path
 
 __version__ = "0.1.0"
@@ -32,6 +33,9 @@ def _numba_cache_dir() -> None:
     except OSError:
         return  # read-only install: numba's default (__pycache__) applies
     os.environ["NUMBA_CACHE_DIR"] = str(root / h.hexdigest()[:16])
+    config = sys.modules.get("numba.core.config")
+    if config is not None:  # numba was imported first and has read the environment already
+        config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"]
     old = sorted((p for p in root.iterdir() if p.is_dir()), key=lambda p: p.stat().st_mtime)
     for p in old[:-4]:  # keep the few most recent builds
         shutil.rmtree(p, ignore_errors=True)

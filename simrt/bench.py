@@ -130,10 +130,14 @@ def _loop_law(law, n, inp, g_mod, nu, nx, ny):
 
 
 @njit(cache=True)
-def _loop_hertz(n, curv, e_star):
+def _loop_hertz(n, curv, e_star, exact):
     acc = 0.0
     for k in range(n):
-        ax, by, d1 = hertz.ellipse(curv[k % curv.shape[0], 0], curv[k % curv.shape[0], 1], e_star)
+        a_c, b_c = curv[k % curv.shape[0], 0], curv[k % curv.shape[0], 1]
+        if exact:
+            ax, by, d1 = hertz.ellipse_exact(a_c, b_c, e_star)
+        else:
+            ax, by, d1 = hertz.ellipse(a_c, b_c, e_star)
         acc += ax + by + 1.0 / (d1 * math.sqrt(d1))
     return acc
 
@@ -158,9 +162,10 @@ def contact(quick: bool = False) -> dict:
                      reps)
         key = "fastsim_20x20" if name == "fastsim" else name.replace("-", "_")
         out[f"{key}_us_per_patch"] = round(t / calls * 1e6, 4)
-    _loop_hertz(10, curv, 1.14e11)
-    t = _best_of(lambda: _loop_hertz(n, curv, 1.14e11), reps)
-    out["hertz_us_per_patch"] = round(t / n * 1e6, 4)
+    for exact, key in ((False, "hertz_us_per_patch"), (True, "hertz_solved_us_per_patch")):
+        _loop_hertz(10, curv, 1.14e11, exact)
+        t = _best_of(lambda exact=exact: _loop_hertz(n, curv, 1.14e11, exact), reps)
+        out[key] = round(t / n * 1e6, 4)
     out["goals"] = {"kalker_she_us_per_patch": 0.3, "polach_us_per_patch": 0.5,
                     "fastsim_20x20_us_per_patch": 5.0, "hertz_us_per_patch": 0.3}
     out["calls"] = n
@@ -186,27 +191,76 @@ def _wagon(contact: str, **kw):
     return m, d
 
 
-def _solve_ivp(m, d, t_end: float, rtol: float, atol: float) -> dict:
-    """The same model through scipy's RK45, the derivative called from Python."""
+def _ivp(M, d, t_end: float, rtol: float, atol: float) -> dict:
+    """scipy's RK45 over the model's derivative, called from Python; wall time and nfev."""
     from scipy.integrate import solve_ivp
 
     from simrt.core.dynamics import deriv
 
-    xo, dxo = int(m.adr[F.A_STATE]), int(m.adr[F.A_DERIV])
-    n = int(m.adr[F.A_N_STATE])
+    adr = M[13]
+    xo, dxo, n = int(adr[F.A_STATE]), int(adr[F.A_DERIV]), int(adr[F.A_N_STATE])
 
     def f(t, x):
         d[xo:xo + n] = x
-        deriv(m.M, d, xo, dxo, 0)
+        deriv(M, d, xo, dxo, 0)
         return d[dxo:dxo + n].copy()
     x0 = d[xo:xo + n].copy()
-    f(0.0, x0)
+    dx0 = f(0.0, x0)
     t = time.perf_counter()
     sol = solve_ivp(f, (0.0, t_end), x0, method="RK45", rtol=rtol, atol=atol)
     wall = time.perf_counter() - t
     return {"wall_s_per_sim_s": round(wall / t_end, 4), "nfev": int(sol.nfev),
             "status": int(sol.status), "rtol": rtol, "atol": atol, "sim_s": t_end,
-            "note": "scipy RK45 over the same compiled derivative (called from Python)"}
+            "dx0": dx0.tolist()}
+
+
+def _ivp_child() -> None:
+    """Entry of the interpreted baseline's process: pickled (M, d, t_end, rtol, atol) from
+    argv[1], its result as JSON on stdout."""
+    import json
+    import pickle
+    import sys
+
+    with open(sys.argv[1], "rb") as f:
+        args = pickle.load(f)
+    print(json.dumps(_ivp(*args)))
+
+
+def _ivp_python(m, d, t_end: float, rtol: float, atol: float) -> dict:
+    """The baseline a researcher without a compiler would have: the same derivative code run
+    by the Python interpreter (NUMBA_DISABLE_JIT=1, in a process of its own), through RK45."""
+    import json
+    import pickle
+    import subprocess
+    import sys
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "model.pkl")
+        with open(path, "wb") as f:
+            pickle.dump((m.M, d.copy(), t_end, rtol, atol), f)
+        env = dict(os.environ, NUMBA_DISABLE_JIT="1")
+        out = subprocess.run([sys.executable, "-c", "from simrt.bench import _ivp_child; "
+                              "_ivp_child()", path], env=env, capture_output=True, text=True)
+    if out.returncode != 0:
+        raise RuntimeError(f"the interpreted baseline failed: {out.stderr[-2000:]}")
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    res["note"] = ("the same derivative, interpreted (NUMBA_DISABLE_JIT=1): scalar Python as "
+                   "written, not rewritten for numpy")
+    return res
+
+
+def ivp_baselines(m, d, t_compiled: float, t_python: float, rtol: float = 1e-5,
+                  atol: float = 1e-8) -> tuple[dict, dict]:
+    """RK45 over the compiled and over the interpreted derivative from the same state; the
+    latter with the largest difference of their first derivatives (relative to its largest
+    component), which shows both are one model."""
+    fast = _ivp(m.M, d.copy(), t_compiled, rtol, atol)
+    slow = _ivp_python(m, d, t_python, rtol, atol)
+    a, b = np.array(fast.pop("dx0")), np.array(slow.pop("dx0"))
+    slow["dx0_max_rel_diff_vs_compiled"] = float(np.abs(a - b).max() / np.abs(a).max())
+    fast["note"] = "scipy RK45 over the same compiled derivative (called from Python)"
+    return fast, slow
 
 
 def step(quick: bool = False) -> dict:
@@ -231,13 +285,17 @@ def step(quick: bool = False) -> dict:
             key = f"{contact}_{stages}"
             out[f"{key}_us_per_step"] = round(us, 2)
             out[f"{key}_realtime_factor"] = round(5e-4 / (us * 1e-6), 2)
+    # baselines: scipy's RK45 over the same derivative (online contact, as ours below),
+    # compiled and interpreted; the interpreted one over a shorter span (about 6 ms a call)
     m, d = _wagon("online")
-    base = _solve_ivp(m, d, 0.05 if quick else 0.2, 1e-5, 1e-8)
+    base, slow = ivp_baselines(m, d, 0.05 if quick else 0.2, 0.002 if quick else 0.01)
     ours = out["online_every_us_per_step"] * 1e-6 / 5e-4  # wall s per simulated s
     out["solve_ivp_rk45"] = base
+    out["solve_ivp_rk45_python"] = slow
     out["speedup_vs_solve_ivp"] = round(base["wall_s_per_sim_s"] / ours, 1)
+    out["speedup_vs_solve_ivp_python"] = round(slow["wall_s_per_sim_s"] / ours, 1)
     out["goals"] = {"table_every_us_per_step": 25.0, "online_every_us_per_step": 250.0,
-                    "speedup_vs_solve_ivp": 100.0}
+                    "speedup_vs_solve_ivp": 100.0, "speedup_vs_solve_ivp_python": 100.0}
     out["met"] = {k: (out[k] >= g if k.startswith("speedup") else out[k] <= g)
                   for k, g in out["goals"].items()}
     out["steps"] = n

@@ -75,6 +75,10 @@ class ContactTable:
                      pose, out, 0.0, nearest, self.prominence)
         return out[:n].copy() if n >= 0 else n
 
+    def hint(self, pose: np.ndarray) -> tuple[float, float]:
+        """Wheel range (m) the search scans in the pose's cell when it has a contact jump."""
+        return T.hint(self.table, self.count, self.grid, self.y_nom, pose, T.HINT_MARGIN)
+
     def interpolated(self, pose: np.ndarray) -> bool:
         """True where the pose's cell interpolates (no contact jump), False on the nearest node."""
         cell = [T._cell(pose[q] - (self.y_nom if a == 0 else 0.0), *self.grid[a, :2],

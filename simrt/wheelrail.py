@@ -132,10 +132,12 @@ class WheelRail:
         G.wheel_pose(side, y_ws, z_ws, roll, yaw, s.b, s.y_rail0, s.z_rail0, p)
         return p
 
-    def search(self, side: int, pose: np.ndarray, gap_max: float = 0.0) -> np.ndarray:
-        """Patches (n, N_PATCH) of one wheel at a side-local pose, flange first."""
+    def search(self, side: int, pose: np.ndarray, gap_max: float = 0.0,
+               window: tuple[float, float] = (-1.0, 1.0)) -> np.ndarray:
+        """Patches (n, N_PATCH) of one wheel at a side-local pose, flange first; window:
+        the wheel range (m) to scan (``table.hint``), default all of it."""
         n = G.search(*self.side(side).args(), pose, gap_max, self.prominence, self.centroid,
-                     self._work, self._out)
+                     self._work, self._out, *window)
         return self._out[:n].copy()
 
     def contact(self, side: int, y_ws: float, z_ws: float, roll: float, yaw: float,

@@ -34,6 +34,9 @@ def test_table_agrees_with_online(small):
     assert fig["y_rail_mm"]["p50"] < 0.05
     # across a contact jump the nearest node answers: the load-carrying patch mostly agrees
     assert fig["jump"]["deepest_pen_um"]["p50"] < 1.0
+    # the search that answers there, scanning only the cell's hinted wheel range, finds
+    # exactly what the full search finds
+    assert fig["jump"]["poses"] > 20 and fig["jump"]["hinted_differ"] == 0
 
 
 def test_cache_hit_and_key(small):

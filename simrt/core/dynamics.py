@@ -48,7 +48,9 @@ GAP_MARGIN = 0.2e-3  # m: minima this close to contact are kept for the step's l
 
 @njit(cache=True)
 def _kinematics(M, d, xo):
-    """Track frame, body rotation and frame angular velocity of every body into kin."""
+    """Track frame, body rotation and frame angular velocity of every body into kin, and
+    each body's absolute rotation, centre, centre velocity and angular velocity (fixed
+    frame) with its suspension load accumulators cleared."""
     scal, bodies, ws, pairs, pw, pr, susp, track, law, ftab, tables, tcount, tgrid, adr = M
     s, v = d[xo], d[xo + 1]
     kin = int(adr[F.A_KIN])
@@ -68,9 +70,29 @@ def _kinematics(M, d, xo):
         else:
             rot(0.0, 0.0, 0.0, d, k + F.K_RB0)
         kap = d[k + F.K_TR_CURV]
-        d[k + F.K_W0] = v * d[k + F.K_TR_DCANT]
-        d[k + F.K_W1] = v * kap * math.sin(cant)
-        d[k + F.K_W2] = v * kap * math.cos(cant)
+        w0 = v * d[k + F.K_TR_DCANT]
+        w1 = v * kap * math.sin(cant)
+        w2 = v * kap * math.cos(cant)
+        d[k + F.K_W0], d[k + F.K_W1], d[k + F.K_W2] = w0, w1, w2
+        # absolute rotation Rt Rb, row-major
+        for i in range(3):
+            for j in range(3):
+                d[k + F.K_RA0 + 3 * i + j] = (d[k + F.K_RT0 + 3 * i] * d[k + F.K_RB0 + j]
+                                              + d[k + F.K_RT0 + 3 * i + 1] * d[k + F.K_RB0 + 3 + j]
+                                              + d[k + F.K_RT0 + 3 * i + 2] * d[k + F.K_RB0 + 6 + j])
+        rx, ry, rz, vx, vy, vz = _body_r(bodies, d, xo, b)
+        gx, gy, gz = mv(d, k + F.K_RT0, rx, ry, rz)
+        d[k + F.K_C0] = d[k + F.K_O0] + gx
+        d[k + F.K_C1] = d[k + F.K_O1] + gy
+        d[k + F.K_C2] = d[k + F.K_O2] + gz
+        tx, ty, tz = cross(w0, w1, w2, rx, ry, rz)
+        d[k + F.K_VC0], d[k + F.K_VC1], d[k + F.K_VC2] = mv(d, k + F.K_RT0, v + tx + vx,
+                                                             ty + vy, tz + vz)
+        wx, wy, wz = _body_w(bodies, d, xo, b)
+        d[k + F.K_OM0], d[k + F.K_OM1], d[k + F.K_OM2] = mv(d, k + F.K_RT0, w0 + wx, w1 + wy,
+                                                             w2 + wz)
+        for i in range(6):
+            d[k + F.K_SF0 + i] = 0.0
 
 
 @njit(cache=True, inline="always")
@@ -95,41 +117,26 @@ def _body_w(bodies, d, xo, b):
 
 
 @njit(cache=True, inline="always")
-def _point(bodies, kin0, d, xo, b, px, py, pz):
-    """Fixed-frame position and velocity of the point p (body axes) of body b."""
-    kin = kin0 + b * F.N_KIN
-    v = d[xo + 1]
-    rx, ry, rz, vx, vy, vz = _body_r(bodies, d, xo, b)
-    bx, by, bz = mv(d, kin + F.K_RB0, px, py, pz)
-    qx, qy, qz = rx + bx, ry + by, rz + bz
-    wx, wy, wz = _body_w(bodies, d, xo, b)
-    cx, cy, cz = cross(wx, wy, wz, bx, by, bz)
-    tx, ty, tz = cross(d[kin + F.K_W0], d[kin + F.K_W1], d[kin + F.K_W2], qx, qy, qz)
-    gx, gy, gz = mv(d, kin + F.K_RT0, qx, qy, qz)
-    ux, uy, uz = mv(d, kin + F.K_RT0, v + tx + vx + cx, ty + vy + cy, tz + vz + cz)
-    return d[kin + F.K_O0] + gx, d[kin + F.K_O1] + gy, d[kin + F.K_O2] + gz, ux, uy, uz
+def _point(d, k, px, py, pz):
+    """Fixed-frame position and velocity of the point p (body axes) of the body whose kin
+    block starts at k: C + A p and V_c + Omega x (A p)."""
+    ax, ay, az = mv(d, k + F.K_RA0, px, py, pz)
+    cx, cy, cz = cross(d[k + F.K_OM0], d[k + F.K_OM1], d[k + F.K_OM2], ax, ay, az)
+    return (d[k + F.K_C0] + ax, d[k + F.K_C1] + ay, d[k + F.K_C2] + az,
+            d[k + F.K_VC0] + cx, d[k + F.K_VC1] + cy, d[k + F.K_VC2] + cz)
 
 
 @njit(cache=True, inline="always")
-def _apply(bodies, kin0, d, xo, acc, b, fx, fy, fz, px, py, pz):
-    """Add a fixed-frame force applied at the fixed-frame point P to body b's loads."""
-    if bodies[b, F.B_STATE] < 0:
-        return
-    kin = kin0 + b * F.N_KIN
-    rx, ry, rz, _, _, _ = _body_r(bodies, d, xo, b)
-    gx, gy, gz = mv(d, kin + F.K_RT0, rx, ry, rz)
-    ax, ay, az = px - d[kin + F.K_O0] - gx, py - d[kin + F.K_O1] - gy, pz - d[kin + F.K_O2] - gz
-    mx, my, mz = cross(ax, ay, az, fx, fy, fz)
-    o = acc + b * 6
-    tfx, tfy, tfz = mtv(d, kin + F.K_RT0, fx, fy, fz)
-    tmx, tmy, tmz = mtv(d, kin + F.K_RT0, mx, my, mz)
-    d[o] += tfx
-    d[o + 1] += tfy
-    d[o + 2] += tfz
-    d[o + 3] += tmx
-    if bodies[b, F.B_KIND] != 2:  # a wheelset's bearings pass no moment about the axle
-        d[o + 4] += tmy
-    d[o + 5] += tmz
+def _apply(d, k, fx, fy, fz, px, py, pz):
+    """Add a fixed-frame force applied at the fixed-frame point P to the suspension load
+    (fixed frame, about the centre) of the body whose kin block starts at k."""
+    mx, my, mz = cross(px - d[k + F.K_C0], py - d[k + F.K_C1], pz - d[k + F.K_C2], fx, fy, fz)
+    d[k + F.K_SF0] += fx
+    d[k + F.K_SF1] += fy
+    d[k + F.K_SF2] += fz
+    d[k + F.K_SM0] += mx
+    d[k + F.K_SM1] += my
+    d[k + F.K_SM2] += mz
 
 
 @njit(cache=True)
@@ -149,21 +156,17 @@ def _suspension(scal, bodies, susp, kin, d, xo, dxo, acc):
             if si >= 0:
                 d[acc + bi * 6 + 3] -= m
             continue
-        pix, piy, piz, vix, viy, viz = _point(bodies, kin, d, xo, bi, susp[e, F.S_PIX],
-                                              susp[e, F.S_PIY], susp[e, F.S_PIZ])
-        pjx, pjy, pjz, vjx, vjy, vjz = _point(bodies, kin, d, xo, bj, susp[e, F.S_PJX],
-                                              susp[e, F.S_PJY], susp[e, F.S_PJZ])
-        ki = kin + bi * F.N_KIN
-        # element frame = body i's absolute orientation Rt_i Rb_i
-        tx, ty, tz = mtv(d, ki + F.K_RT0, pjx - pix, pjy - piy, pjz - piz)
-        lx, ly, lz = mtv(d, ki + F.K_RB0, tx, ty, tz)
-        ux, uy, uz = mtv(d, ki + F.K_RT0, vjx - vix, vjy - viy, vjz - viz)
-        wx, wy, wz = _body_w(bodies, d, xo, bi)
-        wx += d[ki + F.K_W0]
-        wy += d[ki + F.K_W1]
-        wz += d[ki + F.K_W2]
-        cx, cy, cz = cross(wx, wy, wz, tx, ty, tz)
-        ux, uy, uz = mtv(d, ki + F.K_RB0, ux - cx, uy - cy, uz - cz)
+        ki, kj = kin + bi * F.N_KIN, kin + bj * F.N_KIN
+        pix, piy, piz, vix, viy, viz = _point(d, ki, susp[e, F.S_PIX], susp[e, F.S_PIY],
+                                              susp[e, F.S_PIZ])
+        pjx, pjy, pjz, vjx, vjy, vjz = _point(d, kj, susp[e, F.S_PJX], susp[e, F.S_PJY],
+                                              susp[e, F.S_PJZ])
+        # element frame = body i's absolute orientation A_i: deflection A_i^T (P_j - P_i),
+        # its rate A_i^T ((v_j - v_i) - Omega_i x (P_j - P_i))
+        tx, ty, tz = pjx - pix, pjy - piy, pjz - piz
+        lx, ly, lz = mtv(d, ki + F.K_RA0, tx, ty, tz)
+        cx, cy, cz = cross(d[ki + F.K_OM0], d[ki + F.K_OM1], d[ki + F.K_OM2], tx, ty, tz)
+        ux, uy, uz = mtv(d, ki + F.K_RA0, vjx - vix - cx, vjy - viy - cy, vjz - viz - cz)
         dx, dy, dz = lx - susp[e, F.S_D0X], ly - susp[e, F.S_D0Y], lz - susp[e, F.S_D0Z]
         fx = -(susp[e, F.S_KX] * dx + susp[e, F.S_CX] * ux)
         fy = -(susp[e, F.S_KY] * dy + susp[e, F.S_CY] * uy)
@@ -184,10 +187,25 @@ def _suspension(scal, bodies, susp, kin, d, xo, dxo, acc):
             fy -= susp[e, F.S_P2] * math.tanh(uy / vr)
             fz -= susp[e, F.S_P3] * math.tanh(uz / vr)
         # back to the fixed frame; +f on body j at P_j, -f on body i at P_i
-        ax, ay, az = mv(d, ki + F.K_RB0, fx, fy, fz)
-        gx, gy, gz = mv(d, ki + F.K_RT0, ax, ay, az)
-        _apply(bodies, kin, d, xo, acc, bj, gx, gy, gz, pjx, pjy, pjz)
-        _apply(bodies, kin, d, xo, acc, bi, -gx, -gy, -gz, pix, piy, piz)
+        gx, gy, gz = mv(d, ki + F.K_RA0, fx, fy, fz)
+        _apply(d, kj, gx, gy, gz, pjx, pjy, pjz)
+        _apply(d, ki, -gx, -gy, -gz, pix, piy, piz)
+    # the accumulated loads into track axes (a wheelset's bearings pass no moment about
+    # the axle; bodies without a state take none)
+    for b in range(bodies.shape[0]):
+        if bodies[b, F.B_STATE] < 0:
+            continue
+        k = kin + b * F.N_KIN
+        o = acc + b * 6
+        tfx, tfy, tfz = mtv(d, k + F.K_RT0, d[k + F.K_SF0], d[k + F.K_SF1], d[k + F.K_SF2])
+        tmx, tmy, tmz = mtv(d, k + F.K_RT0, d[k + F.K_SM0], d[k + F.K_SM1], d[k + F.K_SM2])
+        d[o] += tfx
+        d[o + 1] += tfy
+        d[o + 2] += tfz
+        d[o + 3] += tmx
+        if bodies[b, F.B_KIND] != 2:
+            d[o + 4] += tmy
+        d[o + 5] += tmz
 
 
 @njit(cache=True)
@@ -526,16 +544,15 @@ def deflections(M, d, xo, out):
 
     Used by the model builder to set the elements' free offsets (static preload).
     """
-    bodies, susp = M[1], M[6]
+    susp = M[6]
     kin = int(M[13][F.A_KIN])
     _kinematics(M, d, xo)
     for e in range(susp.shape[0]):
         el = susp[e]
         bi, bj = int(el[F.S_BODY_I]), int(el[F.S_BODY_J])
-        pix, piy, piz, _, _, _ = _point(bodies, kin, d, xo, bi, el[F.S_PIX], el[F.S_PIY],
-                                        el[F.S_PIZ])
-        pjx, pjy, pjz, _, _, _ = _point(bodies, kin, d, xo, bj, el[F.S_PJX], el[F.S_PJY],
-                                        el[F.S_PJZ])
         ki = kin + bi * F.N_KIN
-        tx, ty, tz = mtv(d, ki + F.K_RT0, pjx - pix, pjy - piy, pjz - piz)
-        out[e, 0], out[e, 1], out[e, 2] = mtv(d, ki + F.K_RB0, tx, ty, tz)
+        pix, piy, piz, _, _, _ = _point(d, ki, el[F.S_PIX], el[F.S_PIY], el[F.S_PIZ])
+        pjx, pjy, pjz, _, _, _ = _point(d, kin + bj * F.N_KIN, el[F.S_PJX], el[F.S_PJY],
+                                        el[F.S_PJZ])
+        out[e, 0], out[e, 1], out[e, 2] = mtv(d, ki + F.K_RA0, pjx - pix, pjy - piy,
+                                              pjz - piz)

@@ -255,10 +255,17 @@ N_ADR = len(ADR_FIELDS)
 STATUS_NAN, STATUS_DERAIL, STATUS_LOSS, STATUS_KERNEL = 1, 2, 4, 8
 
 # per-body kinematics of one evaluation: track frame origin and rotation (fixed frame), body
-# rotation relative to it, the frame's angular velocity (track axes), the track row
+# rotation relative to it, the frame's angular velocity (track axes); in the fixed frame the
+# body's absolute rotation rt rb, centre, centre velocity and angular velocity (wheelsets:
+# without the spin), and the suspension's force and moment about the centre; the track row
 KIN_FIELDS = tuple((f"o{i}", "m", "") for i in range(3)) + tuple(
     (f"rt{i}", "-", "") for i in range(9)) + tuple((f"rb{i}", "-", "") for i in range(9)) + tuple(
-    (f"w{i}", "rad/s", "") for i in range(3)) + tuple((f"tr_{n}", u, d) for n, u, d in TRACK_FIELDS)
+    (f"w{i}", "rad/s", "") for i in range(3)) + tuple(
+    (f"ra{i}", "-", "") for i in range(9)) + tuple((f"c{i}", "m", "") for i in range(3)) + tuple(
+    (f"vc{i}", "m/s", "") for i in range(3)) + tuple(
+    (f"om{i}", "rad/s", "") for i in range(3)) + tuple(
+    (f"sf{i}", "N", "") for i in range(3)) + tuple((f"sm{i}", "N m", "") for i in range(3)) + tuple(
+    (f"tr_{n}", u, d) for n, u, d in TRACK_FIELDS)
 N_KIN = len(KIN_FIELDS)
 
 

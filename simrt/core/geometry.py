@@ -132,7 +132,8 @@ def _fill_patch(out, k, eta, gmin, w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, fr):
 
 
 @njit(cache=True)
-def search(w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, gap_max, prominence, centroid, work, out):
+def search(w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, gap_max, prominence, centroid, work, out,
+           eta_lo=-1.0, eta_hi=1.0):
     """Online contact search of one wheel over its rail.
 
     w_y0, w_dy, w: wheel profile grid (m) and data (3, nw): radius offset h (m) above the
@@ -145,14 +146,20 @@ def search(w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, gap_max, prominence, centroid
     penetration-weighted centroid of its interpenetration zone instead of its deepest
     point (the two differ in conformal contact). work: scratch float64 of length >= nw. out:
     (MAX_PATCHES, N_PATCH) patches, sorted from the field side to the flange.
+    eta_lo, eta_hi (m): scan only this wheel range (a table cell's hint, ``table.contact``);
+    its coarse nodes are those of the full scan, so the minima inside it are the same.
     Returns the number of patches.
     """
     nw = w.shape[1]
     fr = _frame(pose[F.Q_ROLL], pose[F.Q_YAW])
     i_lo, i_hi = _window(w_y0, w_dy, nw, r0, r_y0, r_dy, r.shape[1], pose, fr)
+    kstep = max(1, int(round(COARSE_M / w_dy)))
+    if eta_lo > w_y0 + i_lo * w_dy:  # on the full scan's coarse grid
+        i_lo += (int((eta_lo - w_y0) / w_dy) - i_lo) // kstep * kstep
+    if eta_hi < w_y0 + i_hi * w_dy:
+        i_hi = min(i_hi, int(math.ceil((eta_hi - w_y0) / w_dy)) + kstep)
     if i_hi <= i_lo:
         return 0
-    kstep = max(1, int(round(COARSE_M / w_dy)))
     nc = (i_hi - i_lo) // kstep + 1
     for k in range(nc):
         work[k] = _gap_node(i_lo + k * kstep, w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, fr)

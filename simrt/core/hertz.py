@@ -10,10 +10,13 @@ and with p0 = 3N / (2 pi a b) and E* the combined modulus (1/E* = sum (1-nu^2)/E
 
 K, E: complete elliptic integrals of the first and second kind with parameter m = e^2,
 computed by the arithmetic-geometric mean (exact to rounding). N = k_h delta^1.5.
+``ellipse_exact`` solves for the eccentricity; ``ellipse`` (what the contact kernels call)
+reads the same from a table over log(B'/A') in a seventh of the time.
 """
 
 import math
 
+import numpy as np
 from numba import njit
 
 AGM_ITER = 12  # the AGM converges quadratically: 12 steps reach 1e-16 for m < 1 - 1e-12
@@ -86,8 +89,9 @@ def eccentricity(ratio):
 
 
 @njit(cache=True)
-def ellipse(a_curv, b_curv, e_star):
-    """Unit-load Hertz ellipse: (ax, by, delta1) for N = 1 N.
+def ellipse_exact(a_curv, b_curv, e_star):
+    """Unit-load Hertz ellipse: (ax, by, delta1) for N = 1 N, solved (``ellipse`` reads the
+    same from a table).
 
     a_curv, b_curv: relative curvatures A' (rolling direction x) and B' (lateral), 1/m,
     A' = (k_wx + k_rx)/2, B' = (k_wy + k_ry)/2; both must be > 0. e_star: combined
@@ -124,3 +128,90 @@ def combined_modulus(g1, nu1, g2=None, nu2=None):
     nu2 = nu1 if nu2 is None else nu2
     e1, e2 = 2 * g1 * (1 + nu1), 2 * g2 * (1 + nu2)
     return 1.0 / ((1 - nu1**2) / e1 + (1 - nu2**2) / e2)
+
+
+# ``ellipse`` from a table over x = log(B'/A'): the solution's shape factors (K - E)/m,
+# sqrt(1 - m) = b/a and K, tabulated by the solver above (vectorised) and read back by a
+# 4-point Lagrange cubic; within 1e-10 of ``ellipse_exact`` (tests/core/test_hertz.py)
+RATIO_MAX = 1.0e4  # tabulated up to this ratio of the curvatures; beyond it, solved
+TAB_N = 2049
+TAB_STEP = math.log(RATIO_MAX) / (TAB_N - 1)
+
+
+def _agm(m):
+    """K(m), E(m) for an array of m (ellip_ke, vectorised)."""
+    a, b, c = np.ones_like(m), np.sqrt(1.0 - m), np.sqrt(m)
+    s, p = 0.5 * c * c, 0.5
+    for _ in range(AGM_ITER):
+        c = 0.5 * (a - b)
+        a, b = 0.5 * (a + b), np.sqrt(a * b)
+        p *= 2.0
+        s = s + p * c * c
+    k = np.pi / (2.0 * a)
+    return k, k * (1.0 - s)
+
+
+def _eccentricity(ratio):
+    """m for an array of ratios > 1 (``eccentricity``'s Newton steps, vectorised, run to
+    convergence; numpy only, so importing this module compiles nothing)."""
+    t = np.log(ratio)
+    q = t * (((((-3.44321818e-06 * t + 1.17340899e-04) * t - 1.54161848e-03) * t
+               + 8.78522685e-03) * t - 1.76272401e-03) * t - 1.33304504)
+    for _ in range(12):
+        m = 1.0 - np.exp(q)
+        k, e = _agm(m)
+        om = 1.0 - m
+        dk = (e - om * k) / (2.0 * m * om)
+        de = (e - k) / (2.0 * m)
+        num, den = e / om - k, k - e
+        dnum = de / om + e / (om * om) - dk
+        r, dr = num / den, (dnum * den - num * (dk - de)) / (den * den)
+        q = np.minimum(q - (np.log(r) - t) / (dr / r * -om), -1e-15)
+    return 1.0 - np.exp(q)
+
+
+def _tabulate():
+    """Rows (K - E)/m, sqrt(1 - m), K at x = log(ratio) on the table's grid."""
+    x = np.arange(TAB_N) * TAB_STEP
+    m = np.zeros(TAB_N)
+    m[x > 1e-3] = _eccentricity(np.exp(x[x > 1e-3]))
+    small = x <= 1e-3  # node 0 only: the circular contact
+    m[small] = x[small] / 1.5
+    k, e = _agm(m)
+    small = m < 1e-6
+    kme = np.where(small, 0.25 * np.pi * (1.0 + 0.125 * m), (k - e) / np.where(small, 1.0, m))
+    return np.ascontiguousarray(np.stack([kme, np.sqrt(1.0 - m), k]))
+
+
+HERTZ_TABLE = _tabulate()
+
+
+@njit(cache=True)
+def ellipse(a_curv, b_curv, e_star):
+    """Unit-load Hertz ellipse: (ax, by, delta1) for N = 1 N.
+
+    a_curv, b_curv: relative curvatures A' (rolling direction x) and B' (lateral), 1/m,
+    A' = (k_wx + k_rx)/2, B' = (k_wy + k_ry)/2; both must be > 0. e_star: combined
+    modulus (Pa). Returns semi-axes along x and y (m) and the approach delta1 (m) at 1 N;
+    at load N they scale as N^(1/3), N^(1/3), N^(2/3). From HERTZ_TABLE up to RATIO_MAX.
+    """
+    lo, hi = min(a_curv, b_curv), max(a_curv, b_curv)
+    u = math.log(hi / lo) / TAB_STEP
+    if not u < TAB_N - 1:  # beyond the table (or NaN): solve
+        return ellipse_exact(a_curv, b_curv, e_star)
+    j = min(max(int(u) - 1, 0), TAB_N - 4)
+    u -= j
+    w0 = -(u - 1.0) * (u - 2.0) * (u - 3.0) / 6.0
+    w1 = u * (u - 2.0) * (u - 3.0) / 2.0
+    w2 = -u * (u - 1.0) * (u - 3.0) / 2.0
+    w3 = u * (u - 1.0) * (u - 2.0) / 6.0
+    t = HERTZ_TABLE
+    kme_m = w0 * t[0, j] + w1 * t[0, j + 1] + w2 * t[0, j + 2] + w3 * t[0, j + 3]
+    ba = w0 * t[1, j] + w1 * t[1, j + 1] + w2 * t[1, j + 2] + w3 * t[1, j + 3]
+    kk = w0 * t[2, j] + w1 * t[2, j + 1] + w2 * t[2, j + 2] + w3 * t[2, j + 3]
+    a = (3.0 * kme_m / (2.0 * math.pi * e_star * lo)) ** (1.0 / 3.0)
+    b = a * ba
+    delta1 = 3.0 * kk / (2.0 * math.pi * a * e_star)
+    if a_curv <= b_curv:
+        return a, b, delta1
+    return b, a, delta1

@@ -22,6 +22,7 @@ from simrt.core.geometry import search, zone_split
 
 NO_TABLE = -1  # pose outside the grid
 NO_CELL = -2  # cell not interpolable (contact jump inside it)
+HINT_MARGIN = 1.0e-3  # m: a jump cell's search scans its corners' slots' span plus this
 
 
 @njit(cache=True)
@@ -65,6 +66,13 @@ def _interp_cell(table, count, grid, i, ti, j, tj, k, tk, dz, jump_tol, gap_max,
     for c in range(8):
         if count[i + (c & 1), j + ((c >> 1) & 1), k + (c >> 2)] != nslot:
             return NO_CELL
+    for s in range(nslot):  # a slot jumping across the wheel: before any arithmetic
+        lo, hi = 1.0, -1.0
+        for c in range(8):
+            y = table[i + (c & 1), j + ((c >> 1) & 1), k + (c >> 2), s, F.P_Y_WHEEL]
+            lo, hi = min(lo, y), max(hi, y)
+        if hi - lo > jump_tol:
+            return NO_CELL
     ui, uj, uk = 1.0 - ti, 1.0 - tj, 1.0 - tk
     wts = (ui * uj * uk, ti * uj * uk, ui * tj * uk, ti * tj * uk,
            ui * uj * tk, ti * uj * tk, ui * tj * tk, ti * tj * tk)
@@ -75,19 +83,15 @@ def _interp_cell(table, count, grid, i, ti, j, tj, k, tk, dz, jump_tol, gap_max,
     h01, h11 = -2 * t3 + 3 * t2, (t3 - t2) * grid[0, 1]
     n = 0
     for s in range(nslot):
-        lo, hi = 1.0, -1.0
         g = dz
         for c in range(8):
             node = table[i + (c & 1), j + ((c >> 1) & 1), k + (c >> 2), s]
-            lo, hi = min(lo, node[F.P_Y_WHEEL]), max(hi, node[F.P_Y_WHEEL])
             wjk = (tj if (c >> 1) & 1 else uj) * (tk if c >> 2 else uk)
             slope = -math.tan(node[F.P_ANGLE])
             if c & 1:
                 g += wjk * (h01 * node[F.P_GAP] + h11 * slope)
             else:
                 g += wjk * (h00 * node[F.P_GAP] + h10 * slope)
-        if hi - lo > jump_tol:
-            return NO_CELL
         if g >= gap_max:
             continue
         for f in range(F.N_PATCH):
@@ -163,12 +167,38 @@ def lookup(table, count, grid, y_nom, z_ref, jump_tol, pose, out, gap_max=0.0, n
 
 
 @njit(cache=True)
+def hint(table, count, grid, y_nom, pose, margin):
+    """Wheel range (m) spanned by the slots of the 8 corners of the pose's cell, widened by
+    margin; (-1, 1) (everything) outside the grid or where no corner has a slot."""
+    i, _ = _cell(pose[F.Q_Y] - y_nom, grid[0, 0], grid[0, 1], int(grid[0, 2]))
+    j, _ = _cell(pose[F.Q_ROLL], grid[1, 0], grid[1, 1], int(grid[1, 2]))
+    k, _ = _cell(pose[F.Q_YAW], grid[2, 0], grid[2, 1], int(grid[2, 2]))
+    lo, hi = 1.0, -1.0
+    if i < 0 or j < 0 or k < 0:
+        return -1.0, 1.0
+    for c in range(8):
+        ii, jj, kk = i + (c & 1), j + ((c >> 1) & 1), k + (c >> 2)
+        for s in range(count[ii, jj, kk]):
+            lo = min(lo, table[ii, jj, kk, s, F.P_Y_WHEEL])
+            hi = max(hi, table[ii, jj, kk, s, F.P_Y_WHEEL])
+    if hi < lo:
+        return -1.0, 1.0
+    return lo - margin, hi + margin
+
+
+@njit(cache=True)
 def contact(table, count, grid, y_nom, z_ref, jump_tol, w_y0, w_dy, w, r0, r_y0, r_dy, r,
             pose, prominence, gap_max, nearest, work, out):
     """Table lookup, with the online search (deepest-point mode) outside the grid and, unless
-    nearest, in cells with a contact jump."""
+    nearest, in cells with a contact jump. In a jump cell the search scans only the wheel
+    range its corners' slots span (``hint``, widened by HINT_MARGIN): every minimum within
+    the build's clearance of contact is a slot at some corner, and between the corners the
+    contact moves across the wheel monotonically, so the minima that matter are inside."""
     n = lookup(table, count, grid, y_nom, z_ref, jump_tol, pose, out, gap_max, nearest,
                prominence)
     if n >= 0:
         return n
-    return search(w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, gap_max, prominence, False, work, out)
+    lo, hi = (-1.0, 1.0) if n == NO_TABLE else hint(table, count, grid, y_nom, pose,
+                                                     HINT_MARGIN)
+    return search(w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, gap_max, prominence, False, work,
+                  out, lo, hi)

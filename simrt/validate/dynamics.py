@@ -242,6 +242,14 @@ def _kinematic_bogie_hz(v, gamma, l0=0.75, r0=0.46, a=1.28):
     return v / (2 * math.pi * math.sqrt(r0 * l0 / gamma) * math.sqrt(1 + (a / l0) ** 2))
 
 
+def _gravity_stiffness(cf, amp_mm, wheel_load_n):
+    """Secant lateral stiffness (N/m) of one wheelset from its contact-angle difference:
+    the normal forces' lateral components Q (tan d_l - tan d_r) between -amp and +amp."""
+    f = wheel_load_n * (np.tan(cf.angle_left_rad) - np.tan(cf.angle_right_rad))
+    lo, hi = (np.interp(a, cf.y_mm, f) for a in (-amp_mm, amp_mm))
+    return abs(hi - lo) / (2 * amp_mm * 1e-3)
+
+
 @check("dynamics.manchester_hunting_frequency")
 def manchester_hunting_frequency() -> Check:
     from simrt.config import load_wheelrail
@@ -256,6 +264,16 @@ def manchester_hunting_frequency() -> Check:
     figs, ok = {"tan_gamma_e_1mm": round(g1, 3), "tan_gamma_e_3mm": round(g3, 3)}, True
     _, ax, save = _plot("dynamics_manchester_hunting")
     veh = load_vehicle(MANCHESTER)
+    # the lateral mode that the gravitational stiffness alone gives a bogie (frame and two
+    # wheelsets on it; the soft secondary and the yaw coupling left out)
+    kind = veh.bodies[:, F.B_KIND]
+    m_bogie = veh.bodies[kind == 1, F.B_MASS][0] + 2 * veh.bodies[kind == 2, F.B_MASS][0]
+    q = veh.bodies[:, F.B_MASS].sum() * 9.81 / (2 * int((kind == 2).sum()))
+    for a in (1.0, 3.0):
+        kg = _gravity_stiffness(cf, a, q)
+        figs[f"gravity_stiffness_{a:.0f}mm_MN_m"] = round(kg / 1e6, 3)
+        figs[f"bogie_lateral_Hz_from_gravity_stiffness_{a:.0f}mm"] = round(
+            math.sqrt(2 * kg / m_bogie) / (2 * math.pi), 2)
     for v, ref in SEED000_FREQ.items():
         m, d = _build(veh, contact="table", speed=float(v), speed_mode="prescribed")
         disturb(m, d, 3e-3)
@@ -278,10 +296,15 @@ def manchester_hunting_frequency() -> Check:
                  "seed 000 Table 1: 1.7/1.6, 2.5/2.6, 3.3/3.5, 4.6/4.4 Hz at 25, 40, 55, 70 m/s",
                  "first period after a 3 mm release within 20 % of the mean of ADAMS and "
                  "Simulink", bool(ok), figs,
-                 notes="open: our frequencies follow the rigid-bogie kinematic frequency of our "
-                       "S1002/UIC60 pair at 1 mm amplitude (tan g_e 0.37), the seed's follow it "
-                       "at about 0.2; the seed gives neither its rail inclination in these runs "
-                       "nor its amplitude. Matches at 70 m/s, 1.5-1.8x high at 25-55 m/s")
+                 notes="open: matches at 70 m/s, 1.3-1.8x high at 25-55 m/s. The seed's "
+                       "frequencies follow the rigid-bogie kinematic frequency at tan g_e about "
+                       "0.2 (our pair's at 3 mm). Ours, released from 3 mm, decay to 0.5-1 mm "
+                       "within the first period, where this pair (S1002/UIC60 1:40, 1360 mm) "
+                       "has tan g_e 0.37 and a contact jump toward the flange root (contact "
+                       "angle 0.024 -> 0.066 within 0.5 mm): its gravitational stiffness alone "
+                       "(the figures, secant at 1 and 3 mm) gives the bogie a lateral mode at "
+                       "3.5-4.9 Hz, the band ours rise into. The seed gives neither its rail "
+                       "inclination in these runs nor its disturbance")
 
 
 @check("dynamics.manchester_curving")

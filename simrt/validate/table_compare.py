@@ -26,14 +26,16 @@ def compare(wr: WheelRail, tab: ContactTable, n: int = 2000, seed: int = 0,
     (mrad), and the patches of the online search (pen > miss_pen) that the table missed.
     Poses in cells with a contact jump (answered by the nearest node): the error of the
     deepest penetration (um), which carries the load, and of the total normal approach
-    summed over patches, reported apart as ``jump``.
+    summed over patches, reported apart as ``jump``. There, too, the search scanning only
+    the cell's hinted wheel range (what ``table.contact`` runs): ``hinted_differ`` counts
+    the poses where it differs from the full search at all (any field, any patch).
     """
     rng = np.random.default_rng(seed)
     s = wr.side(side)
     g = tab.grid
     lim = [(g[a, 0] * 0.9, (g[a, 0] + g[a, 1] * (g[a, 2] - 1)) * 0.9) for a in range(3)]
     dp, dy, da, jdeep, jpos = [], [], [], [], []
-    fallback = missed = jumps = 0
+    fallback = missed = jumps = differ = 0
     was = wr.centroid
     wr.centroid = False
     try:
@@ -49,6 +51,8 @@ def compare(wr: WheelRail, tab: ContactTable, n: int = 2000, seed: int = 0,
                 continue
             if not tab.interpolated(pose):
                 jumps += 1
+                hinted = wr.search(side, pose, window=tab.hint(pose))
+                differ += hinted.shape != online.shape or not np.array_equal(hinted, online)
                 deep = table[:, F.P_PEN].max() if len(table) else 0.0
                 k = int(np.argmax(online[:, F.P_PEN]))
                 jdeep.append(deep - online[k, F.P_PEN])
@@ -69,5 +73,6 @@ def compare(wr: WheelRail, tab: ContactTable, n: int = 2000, seed: int = 0,
     return {"poses": n, "fallback_poses": fallback, "matched_patches": len(dp),
             "missed": missed, "pen_um": _stats(dp, 1e6), "y_rail_mm": _stats(dy, 1e3),
             "angle_mrad": _stats(da, 1e3), "interpolable_cells": tab.interpolable_fraction(),
-            "jump": {"poses": jumps, "deepest_pen_um": _stats(jdeep, 1e6),
+            "jump": {"poses": jumps, "hinted_differ": differ,
+                     "deepest_pen_um": _stats(jdeep, 1e6),
                      "deepest_y_rail_mm": _stats(jpos, 1e3)}}

@@ -41,3 +41,14 @@ def test_axes_follow_curvature_directions():
     a2, b2, _ = H.ellipse(5.0, 1.0, 1e11)
     assert a1 > b1 and a2 < b2
     assert np.isclose(a1, b2) and np.isclose(b1, a2)
+
+
+def test_tabulated_ellipse_is_the_solved_one():
+    # over the whole table (B'/A' from 1.001 to RATIO_MAX, both orientations) and beyond it
+    ratios = np.exp(np.linspace(math.log(1.001), math.log(H.RATIO_MAX), 3001))
+    worst = 0.0
+    for r in list(ratios) + [2 * H.RATIO_MAX]:
+        for ac, bc in ((1.0, r), (r, 1.0), (0.3, 0.3 * r)):
+            got, want = H.ellipse(ac, bc, 1.1e11), H.ellipse_exact(ac, bc, 1.1e11)
+            worst = max(worst, max(abs(g / w - 1) for g, w in zip(got, want, strict=True)))
+    assert worst < 1e-10
