@@ -11,6 +11,7 @@ from numba import njit
 
 from simrt.core import fields as F
 from simrt.core.integrate import dopri5, rk4
+from simrt.core.unmanaged import model, unmanaged
 
 
 @njit(cache=True)
@@ -65,6 +66,7 @@ def after(M, d, status):
 @njit(cache=True)
 def run(M, d, n):
     """Up to n steps; stops after a step with NaN. Returns (steps done, OR of statuses)."""
+    M, d = model(M), unmanaged(d)  # no reference counting inside (simrt.core.unmanaged)
     acc = 0
     for i in range(n):
         st = step(M, d)

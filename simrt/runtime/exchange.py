@@ -21,6 +21,7 @@ from simrt.core import fields as F
 from simrt.core.dynamics import begin, finish, wheel
 from simrt.core.integrate import DOPRI5, RK4, combine, stage_state
 from simrt.core.step import after, before
+from simrt.core.unmanaged import model, unmanaged
 from simrt.runtime.shm import (
     clock_ns,
     cpu_yield,
@@ -138,6 +139,7 @@ def serve(M, d, ctl, k, wheels, spin, margin_ns):
     Ends on the quit command, when the dynamics has evicted it, or when its loop process is
     gone (it was reparented). Returns stages served.
     """
+    M, d = model(M), unmanaged(d)  # no reference counting inside (simrt.core.unmanaged)
     base = F.CTL_HEAD + F.CTL_LINE * k
     ppid = parent_pid()
     polls = 0

@@ -24,6 +24,7 @@ import numpy as np
 from numba import njit
 
 from simrt.core import fields as F
+from simrt.core.unmanaged import model, unmanaged
 from simrt.model import Model
 from simrt.runtime import rt, shm
 from simrt.runtime.exchange import pool_step
@@ -131,6 +132,7 @@ def run_rt(M, d, ctl, owner, rts, hc, hl, n, tel_idx, tel, dec, io, iolock, ioma
     the rings (tr_, ir_, kr_ control and body arrays; trow, irow their scratch rows).
     Why it ended: rts[RT_REASON].
     """
+    M, d = model(M), unmanaged(d)  # no reference counting inside (simrt.core.unmanaged)
     period = rts[F.RT_PERIOD_NS]
     spin = rts[F.RT_SPIN] == 1
     last = hc.shape[0] - 1
