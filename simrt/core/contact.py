@@ -22,7 +22,7 @@ def normal_force(k_h, pen, pen_rate, damping):
     return max(0.0, k_h * pen**1.5 + damping * pen_rate)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def patch(patch_row, pose, v_o, w, v_roll, prm, table, energy, degraded_zone, out):
     """Forces of one patch into out (N_FORCE); returns its status flags.
 
@@ -85,7 +85,7 @@ def patch(patch_row, pose, v_o, w, v_roll, prm, table, energy, degraded_zone, ou
     return status
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def wheel_force(side, pose, patches, forces, npatch, out):
     """Total force and moment of a wheel's patches in the ISO track frame into out (6).
 

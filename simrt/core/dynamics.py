@@ -251,7 +251,7 @@ def wheel(M, d, xo, dxo, wheel, stage):
                                 tgrid, adr, d, xo, dxo, w, side, stage)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _wheel(scal, bodies, ws, pairs, pw, pr, law, ftab, tables, tcount, tgrid, adr, d, xo, dxo,
            w, side, stage):
     """Contact of one wheel: pose over its displaced rail, patches, forces, loads, outputs.

@@ -59,7 +59,7 @@ def _cell(v, lo, step, n):
     return c, s - c
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _interp_cell(table, count, grid, i, ti, j, tj, k, tk, dz, jump_tol, gap_max, out):
     """Trilinear (Hermite across y for the gap) over the 8 corners; NO_CELL on a jump."""
     nslot = count[i, j, k]
@@ -134,7 +134,7 @@ def _nearest(table, count, grid, i, ti, j, tj, k, tk, dz, y_nom, z_ref, gap_max,
     return n
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def lookup(table, count, grid, y_nom, z_ref, jump_tol, pose, out, gap_max=0.0, nearest=True,
            prominence=0.0):
     """Patches of a wheel at pose from the table; returns their number, or NO_TABLE / NO_CELL.
@@ -186,7 +186,7 @@ def hint(table, count, grid, y_nom, pose, margin):
     return lo - margin, hi + margin
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def contact(table, count, grid, y_nom, z_ref, jump_tol, w_y0, w_dy, w, r0, r_y0, r_dy, r,
             pose, prominence, gap_max, nearest, work, out):
     """Table lookup, with the online search (deepest-point mode) outside the grid and, unless
