@@ -242,6 +242,25 @@ def _kinematic_bogie_hz(v, gamma, l0=0.75, r0=0.46, a=1.28):
     return v / (2 * math.pi * math.sqrt(r0 * l0 / gamma) * math.sqrt(1 + (a / l0) ** 2))
 
 
+RELEASES_MM = (3.0, 6.0, 9.0)  # lateral releases of the wagon; the check's is the first
+
+
+def _first_period(veh, v, release):
+    """Time, leading wheelset y (m), the frequency (Hz) of the first full period after a
+    lateral release (m) at v (m/s), prescribed, and the peak |y| within that period."""
+    from simrt.model import disturb
+    from simrt.sim import simulate
+
+    m, d = _build(veh, contact="table", speed=float(v), speed_mode="prescribed")
+    disturb(m, d, release)
+    r = simulate(m, d, 3.0, record_dt=0.002)
+    y = r.ws_y[:, 0]
+    k = np.nonzero(np.sign(y[:-1]) != np.sign(y[1:]))[0]  # three zero crossings: a period
+    if len(k) < 3:
+        return r.t, y, float("nan"), float("nan")
+    return r.t, y, 1.0 / (r.t[k[2]] - r.t[k[0]]), float(np.abs(y[k[0]:k[2] + 1]).max())
+
+
 def _gravity_stiffness(cf, amp_mm, wheel_load_n):
     """Secant lateral stiffness (N/m) of one wheelset from its contact-angle difference:
     the normal forces' lateral components Q (tan d_l - tan d_r) between -amp and +amp."""
@@ -254,8 +273,6 @@ def _gravity_stiffness(cf, amp_mm, wheel_load_n):
 def manchester_hunting_frequency() -> Check:
     from simrt.config import load_wheelrail
     from simrt.conicity import contact_functions, equivalent_conicity
-    from simrt.model import disturb
-    from simrt.sim import simulate
     from simrt.vehicles import load_vehicle
 
     wr, _ = load_wheelrail(ROOT / "config" / "wheelrail" / "mbench_s1002_uic60.toml")
@@ -275,33 +292,38 @@ def manchester_hunting_frequency() -> Check:
         figs[f"bogie_lateral_Hz_from_gravity_stiffness_{a:.0f}mm"] = round(
             math.sqrt(2 * kg / m_bogie) / (2 * math.pi), 2)
     for v, ref in SEED000_FREQ.items():
-        m, d = _build(veh, contact="table", speed=float(v), speed_mode="prescribed")
-        disturb(m, d, 3e-3)
-        r = simulate(m, d, 3.0, record_dt=0.002)
-        y = r.ws_y[:, 0]
-        k = np.nonzero(np.sign(y[:-1]) != np.sign(y[1:]))[0]
-        # the first full period after release (three zero crossings)
-        f = 1.0 / (r.t[k[2]] - r.t[k[0]]) if len(k) > 2 else float("nan")
-        dev = f / np.mean(ref) - 1
-        figs[f"{v}_m_s"] = {"f_Hz": round(f, 2), "seed000_adams_Hz": ref[0],
-                            "seed000_simulink_Hz": ref[1], "rel_dev": round(dev, 3),
-                            "kinematic_bogie_Hz_at_1mm": round(_kinematic_bogie_hz(v, g1), 2),
-                            "kinematic_bogie_Hz_at_3mm": round(_kinematic_bogie_hz(v, g3), 2)}
-        ok &= abs(dev) <= 0.2
-        if ax is not None:
-            ax.plot(r.t, y * 1e3, lw=0.8, label=f"{v} m/s: {f:.2f} Hz (seed {ref[0]}/{ref[1]})")
+        row = {"seed000_adams_Hz": ref[0], "seed000_simulink_Hz": ref[1],
+               "kinematic_bogie_Hz_at_1mm": round(_kinematic_bogie_hz(v, g1), 2),
+               "kinematic_bogie_Hz_at_3mm": round(_kinematic_bogie_hz(v, g3), 2)}
+        # the check's release (3 mm), and larger ones: the frequency depends on amplitude
+        for release in RELEASES_MM:
+            t, y, f, peak = _first_period(veh, v, release * 1e-3)
+            if release == RELEASES_MM[0]:
+                dev = f / np.mean(ref) - 1
+                row.update(f_Hz=round(f, 2), rel_dev=round(dev, 3))
+                ok &= abs(dev) <= 0.2
+                if ax is not None:
+                    ax.plot(t, y * 1e3, lw=0.8, label=f"{v} m/s: {f:.2f} Hz (seed {ref[0]}/"
+                                                       f"{ref[1]})")
+            row[f"release_{release:.0f}mm"] = {"f_Hz": round(f, 2),
+                                               "first_period_peak_mm": round(peak * 1e3, 2),
+                                               "rel_dev": round(f / np.mean(ref) - 1, 3)}
+        figs[f"{v}_m_s"] = row
     _finish(ax, save, figs, xlabel="time (s)", ylabel="leading wheelset y (mm)",
             title="Manchester wagon released from 3 mm", legend_size=8)
     return Check("dynamics.manchester_hunting_frequency",
                  "seed 000 Table 1: 1.7/1.6, 2.5/2.6, 3.3/3.5, 4.6/4.4 Hz at 25, 40, 55, 70 m/s",
                  "first period after a 3 mm release within 20 % of the mean of ADAMS and "
                  "Simulink", bool(ok), figs,
-                 notes="open: matches at 70 m/s, 1.3-1.8x high at 25-55 m/s. The seed's "
+                 notes="open: matches at 70 m/s, 1.3-1.8x high at 25-55 m/s. The frequency "
+                       "falls with amplitude (figures release_6mm, release_9mm; not the "
+                       "criterion, as the seed does not give its disturbance). The seed's "
                        "frequencies follow the rigid-bogie kinematic frequency at tan g_e about "
-                       "0.2 (our pair's at 3 mm). Ours, released from 3 mm, decay to 0.5-1 mm "
-                       "within the first period, where this pair (S1002/UIC60 1:40, 1360 mm) "
-                       "has tan g_e 0.37 and a contact jump toward the flange root (contact "
-                       "angle 0.024 -> 0.066 within 0.5 mm): its gravitational stiffness alone "
+                       "0.2 (our pair's at 3 mm). Ours, released from 3 mm, swing 1.9-3.8 mm in "
+                       "their first period and less after it; toward 1 mm this pair "
+                       "(S1002/UIC60 1:40, 1360 mm) has tan g_e 0.37 and a contact jump toward "
+                       "the flange root (contact angle 0.024 -> 0.066 within 0.5 mm): its "
+                       "gravitational stiffness alone "
                        "(the figures, secant at 1 and 3 mm) gives the bogie a lateral mode at "
                        "3.5-4.9 Hz, the band ours rise into. The seed gives neither its rail "
                        "inclination in these runs nor its disturbance")
