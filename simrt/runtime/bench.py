@@ -17,6 +17,7 @@ from numba import njit
 
 from simrt.core import fields as F
 from simrt.core.dynamics import begin, finish, wheel
+from simrt.core.unmanaged import model, unmanaged
 from simrt.runtime import rt as rt_setup
 from simrt.runtime import shm
 from simrt.runtime.exchange import _wait_done
@@ -42,7 +43,9 @@ def _probe(ctl, nwk, n, spin, out):
 
 @njit(cache=True)
 def _profile(M, d, n, out):
-    """Mean ns of begin, of each wheel and of finish over n first stages (Data in d)."""
+    """Mean ns of begin, of each wheel and of finish over n first stages (Data in d); the
+    arrays unmanaged, as the loop and the workers run them."""
+    M, d = model(M), unmanaged(d)
     adr = M[13]
     xo, dxo = int(adr[F.A_STATE]), int(adr[F.A_DERIV])
     nwh = 2 * M[2].shape[0]
