@@ -244,10 +244,7 @@ def _ivp_python(m, d, t_end: float, rtol: float, atol: float) -> dict:
                               "_ivp_child()", path], env=env, capture_output=True, text=True)
     if out.returncode != 0:
         raise RuntimeError(f"the interpreted baseline failed: {out.stderr[-2000:]}")
-    res = json.loads(out.stdout.strip().splitlines()[-1])
-    res["note"] = ("the same derivative, interpreted (NUMBA_DISABLE_JIT=1): scalar Python as "
-                   "written, not rewritten for numpy")
-    return res
+    return json.loads(out.stdout.strip().splitlines()[-1])
 
 
 def ivp_baselines(m, d, t_compiled: float, t_python: float, rtol: float = 1e-5,
@@ -260,6 +257,8 @@ def ivp_baselines(m, d, t_compiled: float, t_python: float, rtol: float = 1e-5,
     a, b = np.array(fast.pop("dx0")), np.array(slow.pop("dx0"))
     slow["dx0_max_rel_diff_vs_compiled"] = float(np.abs(a - b).max() / np.abs(a).max())
     fast["note"] = "scipy RK45 over the same compiled derivative (called from Python)"
+    slow["note"] = ("the same derivative, interpreted (NUMBA_DISABLE_JIT=1): scalar Python as "
+                    "written, not rewritten for numpy")
     return fast, slow
 
 

@@ -74,12 +74,10 @@ def _kinematics(M, d, xo):
         w1 = v * kap * math.sin(cant)
         w2 = v * kap * math.cos(cant)
         d[k + F.K_W0], d[k + F.K_W1], d[k + F.K_W2] = w0, w1, w2
-        # absolute rotation Rt Rb, row-major
-        for i in range(3):
-            for j in range(3):
-                d[k + F.K_RA0 + 3 * i + j] = (d[k + F.K_RT0 + 3 * i] * d[k + F.K_RB0 + j]
-                                              + d[k + F.K_RT0 + 3 * i + 1] * d[k + F.K_RB0 + 3 + j]
-                                              + d[k + F.K_RT0 + 3 * i + 2] * d[k + F.K_RB0 + 6 + j])
+        for j in range(3):  # absolute rotation Rt Rb, column by column (row-major)
+            o = k + F.K_RA0 + j
+            d[o], d[o + 3], d[o + 6] = mv(d, k + F.K_RT0, d[k + F.K_RB0 + j],
+                                          d[k + F.K_RB0 + 3 + j], d[k + F.K_RB0 + 6 + j])
         rx, ry, rz, vx, vy, vz = _body_r(bodies, d, xo, b)
         gx, gy, gz = mv(d, k + F.K_RT0, rx, ry, rz)
         d[k + F.K_C0] = d[k + F.K_O0] + gx

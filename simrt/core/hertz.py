@@ -89,6 +89,31 @@ def eccentricity(ratio):
 
 
 @njit(cache=True)
+def shape(ratio):
+    """Shape factors of the Hertz ellipse for B'/A' = ratio >= 1: (K - E)/m, b/a = sqrt(1 - m)
+    and K, with m = e^2 from ``eccentricity``."""
+    m = eccentricity(ratio)
+    if m < 1e-6:
+        # circular limit: K - E ~ pi m / 4 (1 + m/8), K ~ pi/2 (1 + m/4)
+        return 0.25 * math.pi * (1.0 + 0.125 * m), math.sqrt(1.0 - m), 0.5 * math.pi * (
+            1.0 + 0.25 * m)
+    kk, ee = ellip_ke(m)
+    return (kk - ee) / m, math.sqrt(1.0 - m), kk
+
+
+@njit(cache=True, inline="always")
+def _axes(a_curv, b_curv, e_star, kme_m, ba, kk):
+    """(ax, by, delta1) at 1 N from the shape factors: a = (3 (K - E)/m / (2 pi E* A'))^(1/3)
+    along the smaller relative curvature, b = a sqrt(1 - m), delta1 = 3 K / (2 pi a E*)."""
+    a = (3.0 * kme_m / (2.0 * math.pi * e_star * min(a_curv, b_curv))) ** (1.0 / 3.0)
+    b = a * ba
+    delta1 = 3.0 * kk / (2.0 * math.pi * a * e_star)
+    if a_curv <= b_curv:
+        return a, b, delta1
+    return b, a, delta1
+
+
+@njit(cache=True)
 def ellipse_exact(a_curv, b_curv, e_star):
     """Unit-load Hertz ellipse: (ax, by, delta1) for N = 1 N, solved (``ellipse`` reads the
     same from a table).
@@ -98,21 +123,8 @@ def ellipse_exact(a_curv, b_curv, e_star):
     modulus (Pa). Returns semi-axes along x and y (m) and the approach delta1 (m) at 1 N;
     at load N they scale as N^(1/3), N^(1/3), N^(2/3).
     """
-    lo, hi = min(a_curv, b_curv), max(a_curv, b_curv)
-    m = eccentricity(hi / lo)
-    if m < 1e-6:
-        # circular limit: K - E ~ pi m / 4 (1 + m/8), K ~ pi/2 (1 + m/4)
-        kme_m = 0.25 * math.pi * (1.0 + 0.125 * m)
-        kk = 0.5 * math.pi * (1.0 + 0.25 * m)
-    else:
-        kk, ee = ellip_ke(m)
-        kme_m = (kk - ee) / m
-    a = (3.0 * kme_m / (2.0 * math.pi * e_star * lo)) ** (1.0 / 3.0)
-    b = a * math.sqrt(1.0 - m)
-    delta1 = 3.0 * kk / (2.0 * math.pi * a * e_star)
-    if a_curv <= b_curv:
-        return a, b, delta1
-    return b, a, delta1
+    kme_m, ba, kk = shape(max(a_curv, b_curv) / min(a_curv, b_curv))
+    return _axes(a_curv, b_curv, e_star, kme_m, ba, kk)
 
 
 @njit(cache=True)
@@ -130,57 +142,21 @@ def combined_modulus(g1, nu1, g2=None, nu2=None):
     return 1.0 / ((1 - nu1**2) / e1 + (1 - nu2**2) / e2)
 
 
-# ``ellipse`` from a table over x = log(B'/A'): the solution's shape factors (K - E)/m,
-# sqrt(1 - m) = b/a and K, tabulated by the solver above (vectorised) and read back by a
-# 4-point Lagrange cubic; within 1e-10 of ``ellipse_exact`` (tests/core/test_hertz.py)
+# ``ellipse`` from a table over x = log(B'/A'): the shape factors of ``shape`` at TAB_N
+# nodes, read back by a 4-point Lagrange cubic; within 1e-10 of ``ellipse_exact``
+# (tests/core/test_hertz.py)
 RATIO_MAX = 1.0e4  # tabulated up to this ratio of the curvatures; beyond it, solved
 TAB_N = 2049
 TAB_STEP = math.log(RATIO_MAX) / (TAB_N - 1)
 
 
-def _agm(m):
-    """K(m), E(m) for an array of m (ellip_ke, vectorised)."""
-    a, b, c = np.ones_like(m), np.sqrt(1.0 - m), np.sqrt(m)
-    s, p = 0.5 * c * c, 0.5
-    for _ in range(AGM_ITER):
-        c = 0.5 * (a - b)
-        a, b = 0.5 * (a + b), np.sqrt(a * b)
-        p *= 2.0
-        s = s + p * c * c
-    k = np.pi / (2.0 * a)
-    return k, k * (1.0 - s)
-
-
-def _eccentricity(ratio):
-    """m for an array of ratios > 1 (``eccentricity``'s Newton steps, vectorised, run to
-    convergence; numpy only, so importing this module compiles nothing)."""
-    t = np.log(ratio)
-    q = t * (((((-3.44321818e-06 * t + 1.17340899e-04) * t - 1.54161848e-03) * t
-               + 8.78522685e-03) * t - 1.76272401e-03) * t - 1.33304504)
-    for _ in range(12):
-        m = 1.0 - np.exp(q)
-        k, e = _agm(m)
-        om = 1.0 - m
-        dk = (e - om * k) / (2.0 * m * om)
-        de = (e - k) / (2.0 * m)
-        num, den = e / om - k, k - e
-        dnum = de / om + e / (om * om) - dk
-        r, dr = num / den, (dnum * den - num * (dk - de)) / (den * den)
-        q = np.minimum(q - (np.log(r) - t) / (dr / r * -om), -1e-15)
-    return 1.0 - np.exp(q)
-
-
+@njit(cache=True)
 def _tabulate():
     """Rows (K - E)/m, sqrt(1 - m), K at x = log(ratio) on the table's grid."""
-    x = np.arange(TAB_N) * TAB_STEP
-    m = np.zeros(TAB_N)
-    m[x > 1e-3] = _eccentricity(np.exp(x[x > 1e-3]))
-    small = x <= 1e-3  # node 0 only: the circular contact
-    m[small] = x[small] / 1.5
-    k, e = _agm(m)
-    small = m < 1e-6
-    kme = np.where(small, 0.25 * np.pi * (1.0 + 0.125 * m), (k - e) / np.where(small, 1.0, m))
-    return np.ascontiguousarray(np.stack([kme, np.sqrt(1.0 - m), k]))
+    out = np.empty((3, TAB_N))
+    for i in range(TAB_N):
+        out[0, i], out[1, i], out[2, i] = shape(math.exp(i * TAB_STEP))
+    return out
 
 
 HERTZ_TABLE = _tabulate()
@@ -195,8 +171,7 @@ def ellipse(a_curv, b_curv, e_star):
     modulus (Pa). Returns semi-axes along x and y (m) and the approach delta1 (m) at 1 N;
     at load N they scale as N^(1/3), N^(1/3), N^(2/3). From HERTZ_TABLE up to RATIO_MAX.
     """
-    lo, hi = min(a_curv, b_curv), max(a_curv, b_curv)
-    u = math.log(hi / lo) / TAB_STEP
+    u = math.log(max(a_curv, b_curv) / min(a_curv, b_curv)) / TAB_STEP
     if not u < TAB_N - 1:  # beyond the table (or NaN): solve
         return ellipse_exact(a_curv, b_curv, e_star)
     j = min(max(int(u) - 1, 0), TAB_N - 4)
@@ -206,12 +181,7 @@ def ellipse(a_curv, b_curv, e_star):
     w2 = -u * (u - 1.0) * (u - 3.0) / 2.0
     w3 = u * (u - 1.0) * (u - 2.0) / 6.0
     t = HERTZ_TABLE
-    kme_m = w0 * t[0, j] + w1 * t[0, j + 1] + w2 * t[0, j + 2] + w3 * t[0, j + 3]
-    ba = w0 * t[1, j] + w1 * t[1, j + 1] + w2 * t[1, j + 2] + w3 * t[1, j + 3]
-    kk = w0 * t[2, j] + w1 * t[2, j + 1] + w2 * t[2, j + 2] + w3 * t[2, j + 3]
-    a = (3.0 * kme_m / (2.0 * math.pi * e_star * lo)) ** (1.0 / 3.0)
-    b = a * ba
-    delta1 = 3.0 * kk / (2.0 * math.pi * a * e_star)
-    if a_curv <= b_curv:
-        return a, b, delta1
-    return b, a, delta1
+    return _axes(a_curv, b_curv, e_star,
+                 w0 * t[0, j] + w1 * t[0, j + 1] + w2 * t[0, j + 2] + w3 * t[0, j + 3],
+                 w0 * t[1, j] + w1 * t[1, j + 1] + w2 * t[1, j + 2] + w3 * t[1, j + 3],
+                 w0 * t[2, j] + w1 * t[2, j + 1] + w2 * t[2, j + 2] + w3 * t[2, j + 3])

@@ -245,13 +245,14 @@ def _kinematic_bogie_hz(v, gamma, l0=0.75, r0=0.46, a=1.28):
 RELEASES_MM = (3.0, 6.0, 9.0)  # lateral releases of the wagon; the check's is the first
 
 
-def _first_period(veh, v, release):
+def _first_period(m, d0, release):
     """Time, leading wheelset y (m), the frequency (Hz) of the first full period after a
-    lateral release (m) at v (m/s), prescribed, and the peak |y| within that period."""
+    lateral release (m) of the model from its initial Data d0 (kept), and the peak |y|
+    within that period."""
     from simrt.model import disturb
     from simrt.sim import simulate
 
-    m, d = _build(veh, contact="table", speed=float(v), speed_mode="prescribed")
+    d = d0.copy()
     disturb(m, d, release)
     r = simulate(m, d, 3.0, record_dt=0.002)
     y = r.ws_y[:, 0]
@@ -296,8 +297,9 @@ def manchester_hunting_frequency() -> Check:
                "kinematic_bogie_Hz_at_1mm": round(_kinematic_bogie_hz(v, g1), 2),
                "kinematic_bogie_Hz_at_3mm": round(_kinematic_bogie_hz(v, g3), 2)}
         # the check's release (3 mm), and larger ones: the frequency depends on amplitude
+        m, d0 = _build(veh, contact="table", speed=float(v), speed_mode="prescribed")
         for release in RELEASES_MM:
-            t, y, f, peak = _first_period(veh, v, release * 1e-3)
+            t, y, f, peak = _first_period(m, d0, release * 1e-3)
             if release == RELEASES_MM[0]:
                 dev = f / np.mean(ref) - 1
                 row.update(f_Hz=round(f, 2), rel_dev=round(dev, 3))
@@ -323,10 +325,10 @@ def manchester_hunting_frequency() -> Check:
                        "their first period and less after it; toward 1 mm this pair "
                        "(S1002/UIC60 1:40, 1360 mm) has tan g_e 0.37 and a contact jump toward "
                        "the flange root (contact angle 0.024 -> 0.066 within 0.5 mm): its "
-                       "gravitational stiffness alone "
-                       "(the figures, secant at 1 and 3 mm) gives the bogie a lateral mode at "
-                       "3.5-4.9 Hz, the band ours rise into. The seed gives neither its rail "
-                       "inclination in these runs nor its disturbance")
+                       "gravitational stiffness alone (the figures, secant at 1 and 3 mm) gives "
+                       "the bogie a lateral mode at 3.5-4.9 Hz, the band ours rise into. The "
+                       "seed gives neither its rail inclination in these runs nor its "
+                       "disturbance")
 
 
 @check("dynamics.manchester_curving")
