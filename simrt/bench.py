@@ -30,20 +30,20 @@ def _loop_search(n, w_y0, w_dy, w, r0, r_y0, r_dy, r, poses, prominence, work, o
 
 
 @njit(cache=True)
-def _loop_lookup(n, table, count, grid, y_nom, z_ref, jump_tol, poses, out):
+def _loop_lookup(n, table, count, cells, grid, y_nom, z_ref, poses, out):
     total = 0
     for k in range(n):
-        total += T.lookup(table, count, grid, y_nom, z_ref, jump_tol, poses[k % poses.shape[0]],
+        total += T.lookup(table, count, cells, grid, y_nom, z_ref, poses[k % poses.shape[0]],
                           out)
     return total
 
 
 @njit(cache=True)
-def _loop_contact(n, table, count, grid, y_nom, z_ref, jump_tol, w_y0, w_dy, w, r0, r_y0,
+def _loop_contact(n, table, count, cells, grid, y_nom, z_ref, w_y0, w_dy, w, r0, r_y0,
                   r_dy, r, poses, prominence, work, out):
     total = 0
     for k in range(n):
-        total += T.contact(table, count, grid, y_nom, z_ref, jump_tol, w_y0, w_dy, w, r0, r_y0,
+        total += T.contact(table, count, cells, grid, y_nom, z_ref, w_y0, w_dy, w, r0, r_y0,
                            r_dy, r, poses[k % poses.shape[0]], prominence, 0.0, False, work,
                            out)
     return total
@@ -77,7 +77,7 @@ def geometry(quick: bool = False) -> dict:
     """online_us_per_wheel, table_us_per_wheel, table_build_s and context, one run."""
     from simrt.cli import DEFAULT_WHEELRAIL
     from simrt.config import load_wheelrail
-    from simrt.tables import JUMP_TOL, Grid, build
+    from simrt.tables import Grid, build
     from simrt.wheelrail import LEFT
 
     wr, cfg = load_wheelrail(DEFAULT_WHEELRAIL)
@@ -97,7 +97,7 @@ def geometry(quick: bool = False) -> dict:
                        1 if quick else 2)
     ok = np.array([not isinstance(tab.lookup(p, nearest=False), int) for p in poses])
     pin = poses[ok]
-    tab_args = (tab.table, tab.count, tab.grid, tab.y_nom, tab.z_ref, JUMP_TOL)
+    tab_args = (tab.table, tab.count, tab.cells, tab.grid, tab.y_nom, tab.z_ref)
     _loop_lookup(10, *tab_args, pin, out)
     _loop_contact(10, *tab_args, *args, poses, wr.prominence, work, out)
     t_lookup = _best_of(lambda: _loop_lookup(n, *tab_args, pin, out), reps)
@@ -262,6 +262,29 @@ def ivp_baselines(m, d, t_compiled: float, t_python: float, rtol: float = 1e-5,
     return fast, slow
 
 
+def _search_share(m, d, steps: int) -> float:
+    """Share of the wheels' step-start poses, over `steps` steps from d in table mode, that
+    lie in cells the table does not interpolate (answered by the online search)."""
+    from simrt.core.dynamics import SCR_POSE0
+    from simrt.core.step import run as run_steps
+
+    scal, ws, pairs, grid, adr, cells = m.M[0], m.M[2], m.M[3], m.M[12], m.M[13], m.M[14]
+    hits = 0
+    for _ in range(steps):
+        run_steps(m.M, d, 1)
+        for k in range(2 * ws.shape[0]):
+            o = int(adr[F.A_WORK]) + k * int(adr[F.A_WORK_LEN]) + SCR_POSE0
+            pose = d[o:o + F.N_POSE]
+            kin = int(adr[F.A_KIN]) + int(ws[k // 2, F.W_BODY]) * F.N_KIN
+            kind = int(ws[k // 2, F.W_KIND_L if k % 2 == 0 else F.W_KIND_R])
+            pair = int(d[kin + F.K_TR_SECTION]) * int(scal[F.M_N_KINDS]) + kind
+            y_nom = pairs[pair, F.PR_B] - pairs[pair, F.PR_Y_RAIL0]
+            idx = [T._cell(v, grid[a, 0], grid[a, 1], int(grid[a, 2]))[0] for a, v in
+                   enumerate((pose[F.Q_Y] - y_nom, pose[F.Q_ROLL], pose[F.Q_YAW]))]
+            hits += min(idx) < 0 or not cells[pair, idx[0], idx[1], idx[2]]
+    return hits / (steps * 2 * ws.shape[0])
+
+
 def step(quick: bool = False) -> dict:
     """us per step of the Manchester wagon (8 wheels, RK4, dt 5e-4 s, 30 m/s after a 3 mm
     release) in table and online mode, its real-time factor, and the solve_ivp ratio."""
@@ -284,6 +307,9 @@ def step(quick: bool = False) -> dict:
             key = f"{contact}_{stages}"
             out[f"{key}_us_per_step"] = round(us, 2)
             out[f"{key}_realtime_factor"] = round(5e-4 / (us * 1e-6), 2)
+            if key == "table_every":
+                d[:] = start
+                out["table_search_share"] = round(_search_share(m, d, n // 5), 4)
     # baselines: scipy's RK45 over the same derivative (online contact, as ours below),
     # compiled and interpreted; the interpreted one over a shorter span (about 6 ms a call)
     m, d = _wagon("online")

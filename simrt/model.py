@@ -80,7 +80,8 @@ def build(vehicle: Vehicle, track: np.ndarray, track_ds: float, dt: float = 5e-4
     """A model and its initial Data (static equilibrium at the start of the track).
 
     rails: extra wheel-rail placements for rail sections 1, 2, ... (section 0: the vehicle's).
-    table_jump: table cells with a contact jump answered by the online "search" (exact) or
+    table_jump: table cells that do not interpolate (a contact jump inside, found when the
+    table is built) answered by the online "search" (exact) or
     the "nearest" node (constant cost, the jump within half a grid step: it excites
     chatter in flange contact, kept for comparison). contact_stages: "every" searches (or
     looks up) at each integrator stage; "first" once per step, carrying the patches to the
@@ -103,10 +104,12 @@ def build(vehicle: Vehicle, track: np.ndarray, track_ds: float, dt: float = 5e-4
                 tabs.append(build_table(wr, side, grid, progress=False))
         tables = np.ascontiguousarray(np.stack([t.table for t in tabs]))
         tcount = np.ascontiguousarray(np.stack([t.count for t in tabs]))
+        tcell = np.ascontiguousarray(np.stack([t.cells for t in tabs]))
         tgrid = tabs[0].grid
     else:
         tables = np.zeros((len(sides), 2, 2, 2, F.MAX_PATCHES, F.N_PATCH))
         tcount = np.zeros((len(sides), 2, 2, 2), dtype=np.int64)
+        tcell = np.zeros((len(sides), 1, 1, 1), dtype=np.int64)
         tgrid = np.array([[0.0, 1.0, 2.0]] * 3)
     bodies = vehicle.bodies.copy()
     ws = vehicle.wheelsets.copy()
@@ -140,7 +143,6 @@ def build(vehicle: Vehicle, track: np.ndarray, track_ds: float, dt: float = 5e-4
     scal[F.M_SPEED_MODE] = 1.0 if speed_mode == "prescribed" else 0.0
     scal[F.M_CONTACT_MODE] = 1.0 if contact == "table" else 0.0
     scal[F.M_PROMINENCE] = vehicle.wheelrail.prominence
-    scal[F.M_JUMP_TOL] = 2e-3
     scal[F.M_TABLE_NEAREST] = 1.0 if table_jump == "nearest" else 0.0
     scal[F.M_T_S0], scal[F.M_T_DS] = 0.0, track_ds
     scal[F.M_P_FILL], scal[F.M_P_VENT] = cfg.brakes.fill_s, cfg.brakes.vent_s
@@ -155,7 +157,7 @@ def build(vehicle: Vehicle, track: np.ndarray, track_ds: float, dt: float = 5e-4
                          f"table_jump 'search' or 'nearest' (got {table_jump!r})")
     scal[F.M_CONTACT_STAGES] = 1.0 if contact_stages == "first" else 0.0
     M = (scal, bodies, ws, pairs, pw, pr, susp, track, law.params(), law.table(), tables,
-         tcount, tgrid, layout.adr)
+         tcount, tgrid, layout.adr, tcell)
     model = Model(M, layout, vehicle, track, law,
                   dict(dt=dt, method=method, contact=contact, speed_mode=speed_mode,
                        track_ds=track_ds, table_jump=table_jump,

@@ -1,9 +1,12 @@
 """Contact lookup tables: build (with a progress bar), cache by content hash, look up.
 
 The grid is per wheel over (lateral offset from the centred position, roll, yaw); seed
-003's default is +-10 mm x +-0.01 rad x +-0.01 rad. Tables are cached as ``.npz`` under
-``$SIMRT_CACHE`` (default ``<repo>/.cache/simrt``), keyed by the SHA-256 of the placed
-profiles, the wheelset placement, the grid, the patch field table and the format version.
+003's default is +-10 mm x +-0.01 rad x +-0.01 rad. After the nodes, every cell is checked
+against the search at its centre and face centres (CELL_TOL, ``simrt.core.table``): only
+cells that pass interpolate, the rest (a contact jump inside) go to the search. Tables are
+cached as ``.npz`` under ``$SIMRT_CACHE`` (default ``<repo>/.cache/simrt``), keyed by the
+SHA-256 of the placed profiles, the wheelset placement, the grid, the patch field table,
+the cell tolerances and the format version.
 """
 
 from __future__ import annotations
@@ -21,10 +24,12 @@ from simrt.core import geometry as G
 from simrt.core import table as T
 from simrt.wheelrail import LEFT, Side, WheelRail
 
-FORMAT = 2  # 2: hills no longer merged (zone_split)
+FORMAT = 3  # 2: hills no longer merged (zone_split); 3: cells checked at build
 Z_LIFT = 0.02  # wheel height above r0 at which the table is built (m): clear of the rail
 CLR_MAX = 0.5e-3  # minima more than this above the deepest are not stored (m)
-JUMP_TOL = 2.0e-3  # a slot moving more than this across a cell is not interpolated (m)
+# a cell interpolates if at its centre and face centres every slot is within these of the
+# search: wheel position (m), gap (m), contact angle (rad)
+CELL_TOL = (0.5e-3, 1.0e-6, 2.0e-3)
 
 
 @dataclass(frozen=True)
@@ -60,6 +65,7 @@ class ContactTable:
     grid: np.ndarray  # (3, 3)
     table: np.ndarray  # (ny, nroll, nyaw, MAX_PATCHES, N_PATCH)
     count: np.ndarray  # (ny, nroll, nyaw) int64
+    cells: np.ndarray  # (ny - 1, nroll - 1, nyaw - 1) int64: 1 where the cell interpolates
     y_nom: float
     z_ref: float
     key: str
@@ -71,7 +77,7 @@ class ContactTable:
         """Patches at a side-local pose, or T.NO_TABLE (outside) / T.NO_CELL (a cell with a
         contact jump, unless nearest)."""
         out = np.zeros((F.MAX_PATCHES, F.N_PATCH))
-        n = T.lookup(self.table, self.count, self.grid, self.y_nom, self.z_ref, JUMP_TOL,
+        n = T.lookup(self.table, self.count, self.cells, self.grid, self.y_nom, self.z_ref,
                      pose, out, 0.0, nearest, self.prominence)
         return out[:n].copy() if n >= 0 else n
 
@@ -80,26 +86,17 @@ class ContactTable:
         return T.hint(self.table, self.count, self.grid, self.y_nom, pose, T.HINT_MARGIN)
 
     def interpolated(self, pose: np.ndarray) -> bool:
-        """True where the pose's cell interpolates (no contact jump), False on the nearest node."""
+        """True where the pose's cell interpolates, False where it has a contact jump or is
+        outside the grid."""
         cell = [T._cell(pose[q] - (self.y_nom if a == 0 else 0.0), *self.grid[a, :2],
                         int(self.grid[a, 2])) for a, q in enumerate((F.Q_Y, F.Q_ROLL, F.Q_YAW))]
         if min(c[0] for c in cell) < 0:
             return False
-        out = np.zeros((F.MAX_PATCHES, F.N_PATCH))
-        (i, ti), (j, tj), (k, tk) = cell
-        return T._interp_cell(self.table, self.count, self.grid, i, ti, j, tj, k, tk,
-                              pose[F.Q_Z] - self.z_ref, JUMP_TOL, 0.0, out) != T.NO_CELL
+        return bool(self.cells[cell[0][0], cell[1][0], cell[2][0]])
 
     def interpolable_fraction(self) -> float:
-        """Share of cells whose corners agree on their slots (the rest use the online search)."""
-        c = self.count
-        same = np.ones(tuple(s - 1 for s in c.shape), bool)
-        for di in (0, 1):
-            for dj in (0, 1):
-                for dk in (0, 1):
-                    same &= (c[di:c.shape[0] - 1 + di, dj:c.shape[1] - 1 + dj,
-                               dk:c.shape[2] - 1 + dk] == c[:-1, :-1, :-1])
-        return float(same.mean())
+        """Share of cells that interpolate (the rest: nearest node or online search)."""
+        return float(self.cells.mean())
 
 
 def table_key(wr: WheelRail, side: Side, grid: Grid) -> str:
@@ -107,7 +104,7 @@ def table_key(wr: WheelRail, side: Side, grid: Grid) -> str:
     h.update(wr.sha256.encode())
     h.update(side.wheel.sha256.encode() + side.rail.sha256.encode())
     h.update(grid.array().tobytes())
-    h.update(np.array([Z_LIFT, CLR_MAX]).tobytes())
+    h.update(np.array([Z_LIFT, CLR_MAX, *CELL_TOL]).tobytes())
     return h.hexdigest()
 
 
@@ -124,34 +121,40 @@ def build(wr: WheelRail, side_id: int = LEFT, grid: Grid | None = None, use_cach
     if use_cache and path.is_file():
         with np.load(path) as d:
             if str(d["key"]) == key:
-                return ContactTable(g, d["table"], d["count"], y_nom, z_ref, key,
+                return ContactTable(g, d["table"], d["count"], d["cells"], y_nom, z_ref, key,
                                     float(d["build_s"]), cached=True,
                                     prominence=wr.prominence)
     ny, nr, nq = grid.shape
     table = np.zeros((ny, nr, nq, F.MAX_PATCHES, F.N_PATCH))
     count = np.zeros((ny, nr, nq), dtype=np.int64)
+    cells = np.zeros((ny - 1, nr - 1, nq - 1), dtype=np.int64)
     work = np.zeros(G.work_size(side.wheel.n))
-    tmp = np.zeros((F.MAX_PATCHES, F.N_PATCH))
+    tmp, out = np.zeros((F.MAX_PATCHES, F.N_PATCH)), np.zeros((F.MAX_PATCHES, F.N_PATCH))
     pose = np.zeros(F.N_POSE)
-    args = side.args()
+    args = (*side.args(), y_nom, z_ref, g, wr.prominence, CLR_MAX)
+    tol = np.array(CELL_TOL)
+    # the nodes slice by slice, then the cells (each needs its two slices of nodes)
+    jobs = [lambda i=i: T.build_slice(*args, i, work, tmp, pose, table, count)
+            for i in range(ny)]
+    jobs += [lambda i=i: T.check_slice(*args, tol, i, work, tmp, out, pose, table, count, cells)
+             for i in range(ny - 1)]
     t0 = time.perf_counter()
     if progress:
         from rich.progress import Progress
 
         with Progress(transient=True) as bar:
-            task = bar.add_task(f"contact table {ny}x{nr}x{nq}", total=ny)
-            for i in range(ny):
-                T.build_slice(*args, y_nom, z_ref, g, wr.prominence, CLR_MAX, i, work, tmp,
-                              pose, table, count)
+            task = bar.add_task(f"contact table {ny}x{nr}x{nq}", total=len(jobs))
+            for job in jobs:
+                job()
                 bar.advance(task)
     else:
-        for i in range(ny):
-            T.build_slice(*args, y_nom, z_ref, g, wr.prominence, CLR_MAX, i, work, tmp, pose,
-                          table, count)
+        for job in jobs:
+            job()
     build_s = time.perf_counter() - t0
     if use_cache:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp_path = path.with_suffix(".tmp.npz")
-        np.savez(tmp_path, table=table, count=count, key=key, build_s=build_s)
+        np.savez(tmp_path, table=table, count=count, cells=cells, key=key, build_s=build_s)
         tmp_path.replace(path)
-    return ContactTable(g, table, count, y_nom, z_ref, key, build_s, prominence=wr.prominence)
+    return ContactTable(g, table, count, cells, y_nom, z_ref, key, build_s,
+                        prominence=wr.prominence)

@@ -15,3 +15,32 @@ def test_ivp_baselines_run_one_model():
     assert fast["nfev"] > 6 and slow["nfev"] > 6
     # the interpreted derivative is the compiled one, rounding apart
     assert slow["dx0_max_rel_diff_vs_compiled"] < 1e-9
+
+
+def test_search_share_counts_the_cells_that_do_not_interpolate():
+    import numpy as np
+
+    from simrt.core import fields as F
+    from simrt.core.dynamics import SCR_POSE0
+    from simrt.core.step import run as run_steps
+    from simrt.tables import build as build_table
+    from simrt.wheelrail import LEFT, RIGHT
+
+    veh = load_vehicle(ROOT / "config" / "vehicles" / "single_wheelset.toml")
+    track, tcfg = load_track(ROOT / "tracks" / "straight.toml")
+    m, d = build(veh, track, tcfg.ds_m, contact="table", speed=10.0, speed_mode="prescribed")
+    disturb(m, d, 2e-3)
+    start = d.copy()
+    share = bench._search_share(m, d, 40)
+    # the same steps again, each wheel's pose checked by its own side's table
+    grid = veh.wheelrail_cfg.table.grid()
+    tabs = [build_table(veh.wheelrail, side, grid, progress=False) for side in (LEFT, RIGHT)]
+    adr, d = m.M[13], start
+    misses = []
+    for _ in range(40):
+        run_steps(m.M, d, 1)
+        for k in range(2):
+            o = int(adr[F.A_WORK]) + k * int(adr[F.A_WORK_LEN]) + SCR_POSE0
+            misses.append(not tabs[k].interpolated(d[o:o + F.N_POSE]))
+    assert share == np.mean(misses)
+    assert 0.0 <= share <= 1.0

@@ -29,8 +29,10 @@ def test_table_agrees_with_online(small):
     fig = compare(wr, tab, n=400, seed=11)
     assert fig["missed"] == 0
     assert fig["matched_patches"] > 100
-    # tolerance: trilinear roll/yaw, Hermite lateral gap on a 0.5 mm x 1 mrad grid
-    assert fig["pen_um"]["p50"] < 0.5 and fig["pen_um"]["p99"] < 3.0
+    # tolerance: the cells that interpolate passed the build's check (gap within 1 um,
+    # angle within 2 mrad at their centre and face centres)
+    assert fig["pen_um"]["p50"] < 0.5 and fig["pen_um"]["p99"] < 1.0
+    assert fig["angle_mrad"]["p99"] < 2.0
     assert fig["y_rail_mm"]["p50"] < 0.05
     # across a contact jump the nearest node answers: the load-carrying patch mostly agrees
     assert fig["jump"]["deepest_pen_um"]["p50"] < 1.0
@@ -73,3 +75,26 @@ def test_node_values_are_the_online_values(small):
         assert got[0, F.P_Y_RAIL] == pytest.approx(want[0, F.P_Y_RAIL], abs=1e-9)
         checked += 1
     assert checked >= 3
+
+
+def test_the_cell_check_decides_what_interpolates(small, monkeypatch):
+    """With tolerances nothing can miss, every cell whose corners have the same number of
+    slots interpolates; with zero tolerances none does (interpolation is never exact at a
+    check point); the default lies in between."""
+    wr, tab = small
+    c = tab.count
+    same = np.ones(tuple(n - 1 for n in c.shape), bool)
+    for di in (0, 1):
+        for dj in (0, 1):
+            for dk in (0, 1):
+                same &= c[di:c.shape[0] - 1 + di, dj:c.shape[1] - 1 + dj,
+                          dk:c.shape[2] - 1 + dk] == c[:-1, :-1, :-1]
+    monkeypatch.setattr(tables, "CELL_TOL", (1.0, 1.0, 1.0))
+    loose = tables.build(wr, LEFT, SMALL, use_cache=False, progress=False)
+    monkeypatch.setattr(tables, "CELL_TOL", (0.0, 0.0, 0.0))
+    strict = tables.build(wr, LEFT, SMALL, use_cache=False, progress=False)
+    np.testing.assert_array_equal(loose.cells, same)
+    assert strict.cells.sum() == 0
+    assert (tab.cells <= loose.cells).all()
+    assert 0.2 < tab.interpolable_fraction() < loose.interpolable_fraction()
+    assert tables.table_key(wr, wr.left, SMALL) != loose.key  # the tolerances are in the key

@@ -17,7 +17,9 @@ from simrt.core import fields as F
 
 @njit(cache=True)
 def mu_falling(w, mu0, a_ratio, b_coef):
-    """Polach's falling friction at slip speed w (m/s)."""
+    """Polach's falling friction at slip speed w (m/s); a_ratio 1: constant mu0."""
+    if a_ratio == 1.0:
+        return mu0
     return mu0 * ((1.0 - a_ratio) * math.exp(-b_coef * abs(w)) + a_ratio)
 
 

@@ -7,6 +7,7 @@ pseudo-vector: for a right wheel use its mirror image, see ``simrt.core.geometry
 
 import math
 
+import numpy as np
 from numba import njit
 
 from simrt.core import fields as F
@@ -14,12 +15,12 @@ from simrt.core.adhesion import friction
 from simrt.core.creep import NAN_INPUT, creepages, tangential
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def normal_force(k_h, pen, pen_rate, damping):
     """N = k_h pen^1.5 + damping * pen_rate for pen > 0 (seed 000), never negative (N)."""
     if pen <= 0.0:
         return 0.0
-    return max(0.0, k_h * pen**1.5 + damping * pen_rate)
+    return max(0.0, k_h * pen * math.sqrt(pen) + damping * pen_rate)
 
 
 @njit(cache=True, inline="always")
@@ -53,7 +54,7 @@ def patch(patch_row, pose, v_o, w, v_roll, prm, table, energy, degraded_zone, ou
     e_star = prm[F.L_E_STAR]
     d1 = patch_row[F.P_HZ_D]
     n = normal_force(e_star / (d1 * math.sqrt(d1)), pen, pen_rate, prm[F.L_DAMPING])
-    s13 = (n / e_star) ** (1.0 / 3.0)
+    s13 = np.cbrt(n / e_star)
     a, b = patch_row[F.P_HZ_A] * s13, patch_row[F.P_HZ_B] * s13
     slip_x = vx
     slip_y = vy * math.cos(ang) + vz * math.sin(ang)

@@ -28,7 +28,7 @@ LAW_POLACH = 3  # Polach's method with kA, kS reduction
 LAW_NAMES = ("kalker", "kalker-she", "fastsim", "polach")
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def creepages(vx, vy, vz, wx, wy, wz, angle, v_roll, v_reg):
     """(xi, eta, phi) from the wheel's slip velocity and angular velocity at the contact.
 

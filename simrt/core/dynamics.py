@@ -20,7 +20,7 @@ displaced by the irregularities (and by the lateral track mass when flexible), t
 and the tangential law (simrt.core.contact).
 
 Model M = (scal, bodies, ws, pairs, pw, pr, susp, track, law, ftab, tables, tcount, tgrid,
-adr), see simrt.model; data: the Data buffer (addresses in adr).
+adr, tcell), see simrt.model; data: the Data buffer (addresses in adr).
 """
 
 import math
@@ -51,7 +51,7 @@ def _kinematics(M, d, xo):
     """Track frame, body rotation and frame angular velocity of every body into kin, and
     each body's absolute rotation, centre, centre velocity and angular velocity (fixed
     frame) with its suspension load accumulators cleared."""
-    scal, bodies, ws, pairs, pw, pr, susp, track, law, ftab, tables, tcount, tgrid, adr = M
+    scal, bodies, ws, pairs, pw, pr, susp, track, law, ftab, tables, tcount, tgrid, adr, tcell = M
     s, v = d[xo], d[xo + 1]
     kin = int(adr[F.A_KIN])
     for b in range(bodies.shape[0]):
@@ -221,7 +221,7 @@ def _taylor(base, now, n, pose0, pose, prominence):
     for p in range(n):
         for f in range(F.N_PATCH):
             now[p, f] = base[p, f]
-        tan_d = math.tan(base[p, F.P_ANGLE])
+        tan_d = base[p, F.P_SLOPE]
         ry = base[p, F.P_Y_RAIL] - pose0[F.Q_Y]
         rz = base[p, F.P_Z_WHEEL] - pose0[F.Q_Z]
         gap = base[p, F.P_GAP] + dz - tan_d * dy + (ry + rz * tan_d) * dr
@@ -241,17 +241,17 @@ def wheel(M, d, xo, dxo, wheel, stage):
     blocks and scratch (its loads and status in the scratch for ``finish``), so the wheels
     of a stage can run in any order, or in other processes sharing d.
     """
-    scal, bodies, ws, pairs, pw, pr, susp, track, law, ftab, tables, tcount, tgrid, adr = M
+    scal, bodies, ws, pairs, pw, pr, susp, track, law, ftab, tables, tcount, tgrid, adr, tcell = M
     w = wheel // 2
     side = 1 if wheel % 2 == 0 else -1
     wl = int(adr[F.A_WORK]) + wheel * int(adr[F.A_WORK_LEN])
     d[wl + SCR_STATUS] = _wheel(scal, bodies, ws, pairs, pw, pr, law, ftab, tables, tcount,
-                                tgrid, adr, d, xo, dxo, w, side, stage)
+                                tcell, tgrid, adr, d, xo, dxo, w, side, stage)
 
 
 @njit(cache=True, inline="always")
-def _wheel(scal, bodies, ws, pairs, pw, pr, law, ftab, tables, tcount, tgrid, adr, d, xo, dxo,
-           w, side, stage):
+def _wheel(scal, bodies, ws, pairs, pw, pr, law, ftab, tables, tcount, tcell, tgrid, adr, d, xo,
+           dxo, w, side, stage):
     """Contact of one wheel: pose over its displaced rail, patches, forces, loads, outputs.
 
     Stage 0 writes the patches, forces and outputs to the Data blocks; later stages work in
@@ -301,10 +301,10 @@ def _wheel(scal, bodies, ws, pairs, pw, pr, law, ftab, tables, tcount, tgrid, ad
         forces = d[wl + SCR_FORCE:wl + WHEEL_SCRATCH].reshape((F.MAX_PATCHES, F.N_FORCE))
     if full:
         if scal[F.M_CONTACT_MODE] == 1.0:
-            n = TB.contact(tables[pair], tcount[pair], tgrid, pg[F.PR_B] - pg[F.PR_Y_RAIL0],
-                           pg[F.PR_Z_REF], scal[F.M_JUMP_TOL], pg[F.PR_W_Y0], pg[F.PR_W_DY],
-                           pw[pair], pg[F.PR_R0], pg[F.PR_R_Y0], pg[F.PR_R_DY], pr[pair],
-                           pose, scal[F.M_PROMINENCE], GAP_MARGIN,
+            n = TB.contact(tables[pair], tcount[pair], tcell[pair], tgrid,
+                           pg[F.PR_B] - pg[F.PR_Y_RAIL0], pg[F.PR_Z_REF], pg[F.PR_W_Y0],
+                           pg[F.PR_W_DY], pw[pair], pg[F.PR_R0], pg[F.PR_R_Y0], pg[F.PR_R_DY],
+                           pr[pair], pose, scal[F.M_PROMINENCE], GAP_MARGIN,
                            scal[F.M_TABLE_NEAREST] == 1.0, work, patches)
         else:
             n = G.search(pg[F.PR_W_Y0], pg[F.PR_W_DY], pw[pair], pg[F.PR_R0], pg[F.PR_R_Y0],
@@ -420,7 +420,7 @@ def finish(M, d, xo, dxo, stage):
     """Last part of a derivative: the wheels' loads summed in wheel order (the same sums
     whichever process computed them), brakes, traction and the equations of motion."""
     write = stage == 0
-    scal, bodies, ws, pairs, pw, pr, susp, track, law, ftab, tables, tcount, tgrid, adr = M
+    scal, bodies, ws, pairs, pw, pr, susp, track, law, ftab, tables, tcount, tgrid, adr, tcell = M
     nb = bodies.shape[0]
     nw = ws.shape[0]
     acc = int(adr[F.A_ACCEL])

@@ -13,8 +13,8 @@ component (a straight rail's normal has none), i.e. the trace-line point
 
 which is the lowest point of the circle when there is no yaw. The vertical gap
 g(eta) = P_z - z_rail(P_y) is scanned on the wheel's grid (coarse pass every 0.5 mm, then
-the 0.1 mm nodes around each coarse minimum, then a parabolic sub-node step); each local
-minimum deeper than ``gap_max`` is a patch, minima separated by a hill lower than
+downhill over the 0.1 mm nodes from each coarse minimum, then a parabolic sub-node step);
+each local minimum deeper than ``gap_max`` is a patch, minima separated by a hill lower than
 ``prominence`` are one patch. Tread and flange contact therefore come out as two patches.
 Normal penetration = -g cos(contact angle) (seed 000).
 """
@@ -35,7 +35,15 @@ MIN_CURV = 1e-3  # 1/m: floor of the lateral relative curvature (conformal conta
 
 @njit(cache=True, inline="always")
 def _frame(roll, yaw):
-    """Axle direction e (toward the field side), lowest direction a, and b = a x e."""
+    """Axle direction e (toward the field side) and the trace-line coefficients of a pose.
+
+    With a the lowest direction of the wheel's circles and b = a x e, the trace point of
+    the circle at eta is P = O + eta e + R (cos t a + sin t b), cos t = (c a_x + b_x d) / A,
+    sin t = (c b_x - a_x d) / A, c = R' e_x, A = a_x^2 + b_x^2, d = sqrt(A - c^2); expanded,
+    P_x = O_x + eta e_x + R c and P_y,z = O_y,z + eta e_y,z + R (c k1 + d k2) with the
+    coefficients below (per pose, so the per-node work has no division).
+    Returns (e_x, e_y, e_z, a_y, A, k1_y, k2_y, k1_z, k2_z).
+    """
     cr, sr = math.cos(roll), math.sin(roll)
     cy, sy = math.cos(yaw), math.sin(yaw)
     ex, ey, ez = -sy * cr, cy * cr, sr
@@ -44,21 +52,20 @@ def _frame(roll, yaw):
     bx = ay * ez - az * ey
     by = az * ex - ax * ez
     bz = ax * ey - ay * ex
-    return ex, ey, ez, ax, ay, az, bx, by, bz
+    a2 = ax * ax + bx * bx
+    return (ex, ey, ez, ay, a2, (ax * ay + bx * by) / a2, (bx * ay - ax * by) / a2,
+            (ax * az + bx * bz) / a2, (bx * az - ax * bz) / a2)
 
 
 @njit(cache=True, inline="always")
 def _trace(pose, fr, eta, rad, drad):
     """Trace-line point P (m) of the wheel circle at eta with radius rad, slope drad."""
-    ex, ey, ez, ax, ay, az, bx, by, bz = fr
+    ex, ey, ez, _, a2, ky1, ky2, kz1, kz2 = fr
     c = drad * ex
-    a2 = ax * ax + bx * bx
     d = math.sqrt(max(a2 - c * c, 0.0))
-    co = (c * ax + bx * d) / a2
-    s = (c * bx - ax * d) / a2
-    px = pose[F.Q_X] + eta * ex + rad * (co * ax + s * bx)
-    py = pose[F.Q_Y] + eta * ey + rad * (co * ay + s * by)
-    pz = pose[F.Q_Z] + eta * ez + rad * (co * az + s * bz)
+    px = pose[F.Q_X] + eta * ex + rad * c
+    py = pose[F.Q_Y] + eta * ey + rad * (c * ky1 + d * ky2)
+    pz = pose[F.Q_Z] + eta * ez + rad * (c * kz1 + d * kz2)
     return px, py, pz
 
 
@@ -88,7 +95,7 @@ def _gap_at(eta, w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, fr):
 @njit(cache=True)
 def _window(w_y0, w_dy, nw, r0, r_y0, r_dy, nr, pose, fr):
     """Wheel node range that can lie above the rail (conservative)."""
-    ey, ay = fr[1], fr[4]
+    ey, ay = fr[1], fr[3]
     base = pose[F.Q_Y] + r0 * ay
     lo = (r_y0 - base) / ey - WINDOW_M
     hi = (r_y0 + (nr - 1) * r_dy - base) / ey + WINDOW_M
@@ -110,8 +117,8 @@ def _fill_patch(out, k, eta, gmin, w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, fr):
     zr, dz, ddz = evaluate_clamped(r_y0, r_dy, r, py)
     gap = min(pz - zr, gmin)
     ang = math.atan(dz)
-    q = 1.0 + dh * dh
-    out[k, F.P_PEN] = -gap * math.cos(ang)
+    q, qr = 1.0 + dh * dh, 1.0 + dz * dz
+    out[k, F.P_PEN] = -gap / math.sqrt(qr)  # cos(ang) = 1 / sqrt(1 + dz^2)
     out[k, F.P_GAP] = gap
     out[k, F.P_Y_RAIL] = py
     out[k, F.P_Z_RAIL] = zr
@@ -119,10 +126,11 @@ def _fill_patch(out, k, eta, gmin, w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, fr):
     out[k, F.P_Y_WHEEL] = eta
     out[k, F.P_X] = px - pose[F.Q_X]
     out[k, F.P_ANGLE] = ang
+    out[k, F.P_SLOPE] = dz
     out[k, F.P_RADIUS] = rad
     out[k, F.P_K_WX] = 1.0 / (rad * math.sqrt(q))
     out[k, F.P_K_WY] = -ddh / (q * math.sqrt(q))
-    out[k, F.P_K_RY] = -ddz / (1.0 + dz * dz) ** 1.5
+    out[k, F.P_K_RY] = -ddz / (qr * math.sqrt(qr))
     # Hertz ellipse of the patch at unit load and modulus (curvatures only)
     ha, hb, hd = ellipse(0.5 * out[k, F.P_K_WX],
                          max(0.5 * (out[k, F.P_K_WY] + out[k, F.P_K_RY]), MIN_CURV), 1.0)
@@ -176,29 +184,24 @@ def search(w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, gap_max, prominence, centroid
         right = work[k + 1] if k < nc - 1 else OUTSIDE
         if not (g <= left and g < right) or g > gap_max + COARSE_M:
             continue
-        # fine scan around the coarse minimum, walking downhill past it if needed
+        # fine nodes: downhill from the coarse minimum to the first node below both of its
+        # neighbours (gm, gp; OUTSIDE past the wheel's ends)
         ic = i_lo + k * kstep
         best_i, best_g = ic, g
-        lo, hi = max(0, ic - kstep), min(nw - 1, ic + kstep)
-        for i in range(lo, hi + 1):
-            gi = _gap_node(i, w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, fr)
-            if gi < best_g:
-                best_i, best_g = i, gi
-        while best_i == lo and lo > 0:
-            lo -= 1
-            gi = _gap_node(lo, w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, fr)
-            if gi < best_g:
-                best_i, best_g = lo, gi
-        while best_i == hi and hi < nw - 1:
-            hi += 1
-            gi = _gap_node(hi, w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, fr)
-            if gi < best_g:
-                best_i, best_g = hi, gi
+        gm = _gap_node(ic - 1, w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, fr) if ic > 0 else OUTSIDE
+        gp = _gap_node(ic + 1, w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, fr) if ic < nw - 1 \
+            else OUTSIDE
+        while gm < best_g:
+            best_i, gp, best_g = best_i - 1, best_g, gm
+            gm = _gap_node(best_i - 1, w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, fr) \
+                if best_i > 0 else OUTSIDE
+        while gp < best_g:
+            best_i, gm, best_g = best_i + 1, best_g, gp
+            gp = _gap_node(best_i + 1, w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, fr) \
+                if best_i < nw - 1 else OUTSIDE
         # parabolic step to the sub-node minimum
         eta = w_y0 + best_i * w_dy
         if 0 < best_i < nw - 1:
-            gm = _gap_node(best_i - 1, w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, fr)
-            gp = _gap_node(best_i + 1, w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, fr)
             den = gm - 2.0 * best_g + gp
             if den > 0.0 and gm < OUTSIDE and gp < OUTSIDE:
                 off = max(-0.5, min(0.5, 0.5 * (gm - gp) / den))

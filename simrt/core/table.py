@@ -4,13 +4,20 @@ For each grid node the online search runs with the wheel lifted clear of the rai
 z_ref), and every local minimum of the vertical gap within ``clr_max`` of the deepest one
 is stored as a slot: all patch fields, with P_GAP the gap at z_ref. Online, a vertical
 offset shifts every gap by the same amount, so for a wheel at height z the gap of slot s
-is G_s + (z - z_ref) exactly, and the other fields are interpolated trilinearly. Cells
-whose 8 corners disagree on the number of slots, or where a slot jumps across the wheel by
-more than ``jump_tol``, are answered by their nearest node with its gaps carried to the pose
-by their exact slopes; poses outside the grid go to the online search.
+is G_s + (z - z_ref) exactly, and the other fields are interpolated trilinearly.
+
+Whether a cell interpolates is decided once, at build time (``check_slice``): its 8 corners
+must have the same slots, and at the cell's centre and the centres of its 6 faces the
+interpolated slots must agree with the search there within ``tol`` (wheel position, gap,
+contact angle). That passes cells where the contact moves fast but smoothly (S1002/UIC60
+near the centred position: 2-3 mm across a cell) and fails those with a contact jump inside,
+whose interpolation would be a blend of two contact points. A failed cell is answered by
+its nearest node with its gaps carried to the pose by their exact slopes, or by the online
+search; poses outside the grid go to the online search.
 
 grid: (3, 3) rows lateral (m, relative to the centred wheel), roll (rad), yaw (rad);
-columns first value, step, count.
+columns first value, step, count. cells: (ny - 1, nroll - 1, nyaw - 1) int64, 1 where the
+cell with that lowest corner interpolates.
 """
 
 import math
@@ -22,6 +29,8 @@ from simrt.core.geometry import search, zone_split
 
 NO_TABLE = -1  # pose outside the grid
 NO_CELL = -2  # cell not interpolable (contact jump inside it)
+CHECKS = ((0.5, 0.5, 0.5), (0.0, 0.5, 0.5), (1.0, 0.5, 0.5), (0.5, 0.0, 0.5), (0.5, 1.0, 0.5),
+          (0.5, 0.5, 0.0), (0.5, 0.5, 1.0))  # a cell's check points: centre, face centres
 HINT_MARGIN = 1.0e-3  # m: a jump cell's search scans its corners' slots' span plus this
 
 
@@ -50,6 +59,49 @@ def build_slice(w_y0, w_dy, w, r0, r_y0, r_dy, r, y_nom, z_ref, grid, prominence
             count[i, j, k] = m
 
 
+@njit(cache=True)
+def check_slice(w_y0, w_dy, w, r0, r_y0, r_dy, r, y_nom, z_ref, grid, prominence, clr_max,
+                tol, i, work, tmp, out, pose, table, count, cells):
+    """Fill lateral index i of cells: 1 where the cell interpolates (module docstring).
+
+    tol: (3,) largest error at a check point of a slot's wheel position (m), gap (m) and
+    contact angle (rad), against the search run as ``build_slice`` runs it.
+    """
+    pose[F.Q_X] = 0.0
+    pose[F.Q_Z] = z_ref
+    for j in range(int(grid[1, 2]) - 1):
+        for k in range(int(grid[2, 2]) - 1):
+            nslot = count[i, j, k]
+            ok = True
+            for c in range(1, 8):
+                ok = ok and count[i + (c & 1), j + ((c >> 1) & 1), k + (c >> 2)] == nslot
+            for ti, tj, tk in CHECKS:
+                if not ok:
+                    break
+                pose[F.Q_Y] = y_nom + grid[0, 0] + (i + ti) * grid[0, 1]
+                pose[F.Q_ROLL] = grid[1, 0] + (j + tj) * grid[1, 1]
+                pose[F.Q_YAW] = grid[2, 0] + (k + tk) * grid[2, 1]
+                n = search(w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, 1.0, prominence, False,
+                           work, tmp)
+                gmin = 1.0
+                for s in range(n):
+                    gmin = min(gmin, tmp[s, F.P_GAP])
+                m = _interp_cell(table, count, grid, i, ti, j, tj, k, tk, 0.0, 1.0, out)
+                q = 0
+                for s in range(n):
+                    if tmp[s, F.P_GAP] - gmin > clr_max:
+                        continue
+                    if q >= m:
+                        ok = False
+                        break
+                    ok = ok and (abs(out[q, F.P_Y_WHEEL] - tmp[s, F.P_Y_WHEEL]) <= tol[0]
+                                 and abs(out[q, F.P_GAP] - tmp[s, F.P_GAP]) <= tol[1]
+                                 and abs(out[q, F.P_ANGLE] - tmp[s, F.P_ANGLE]) <= tol[2])
+                    q += 1
+                ok = ok and q == m
+            cells[i, j, k] = 1 if ok else 0
+
+
 @njit(cache=True, inline="always")
 def _cell(v, lo, step, n):
     s = (v - lo) / step
@@ -60,24 +112,15 @@ def _cell(v, lo, step, n):
 
 
 @njit(cache=True, inline="always")
-def _interp_cell(table, count, grid, i, ti, j, tj, k, tk, dz, jump_tol, gap_max, out):
-    """Trilinear (Hermite across y for the gap) over the 8 corners; NO_CELL on a jump."""
+def _interp_cell(table, count, grid, i, ti, j, tj, k, tk, dz, gap_max, out):
+    """Slots of cell (i, j, k) at fractions (ti, tj, tk) and height offset dz (m): trilinear,
+    Hermite across y for the gap; those with gap < gap_max into out, their number."""
     nslot = count[i, j, k]
-    for c in range(8):
-        if count[i + (c & 1), j + ((c >> 1) & 1), k + (c >> 2)] != nslot:
-            return NO_CELL
-    for s in range(nslot):  # a slot jumping across the wheel: before any arithmetic
-        lo, hi = 1.0, -1.0
-        for c in range(8):
-            y = table[i + (c & 1), j + ((c >> 1) & 1), k + (c >> 2), s, F.P_Y_WHEEL]
-            lo, hi = min(lo, y), max(hi, y)
-        if hi - lo > jump_tol:
-            return NO_CELL
     ui, uj, uk = 1.0 - ti, 1.0 - tj, 1.0 - tk
     wts = (ui * uj * uk, ti * uj * uk, ui * tj * uk, ti * tj * uk,
            ui * uj * tk, ti * uj * tk, ui * tj * tk, ti * tj * tk)
     # the gap is cubic Hermite across the lateral axis: its slope there is exactly
-    # dG/dy = -tan(contact angle) (envelope theorem on the minimum over the wheel)
+    # dG/dy = -tan(contact angle) = -P_SLOPE (envelope theorem: minimum over the wheel)
     t2, t3 = ti * ti, ti * ti * ti
     h00, h10 = 2 * t3 - 3 * t2 + 1, (t3 - 2 * t2 + ti) * grid[0, 1]
     h01, h11 = -2 * t3 + 3 * t2, (t3 - t2) * grid[0, 1]
@@ -87,7 +130,7 @@ def _interp_cell(table, count, grid, i, ti, j, tj, k, tk, dz, jump_tol, gap_max,
         for c in range(8):
             node = table[i + (c & 1), j + ((c >> 1) & 1), k + (c >> 2), s]
             wjk = (tj if (c >> 1) & 1 else uj) * (tk if c >> 2 else uk)
-            slope = -math.tan(node[F.P_ANGLE])
+            slope = -node[F.P_SLOPE]
             if c & 1:
                 g += wjk * (h01 * node[F.P_GAP] + h11 * slope)
             else:
@@ -95,10 +138,12 @@ def _interp_cell(table, count, grid, i, ti, j, tj, k, tk, dz, jump_tol, gap_max,
         if g >= gap_max:
             continue
         for f in range(F.N_PATCH):
-            v = 0.0
-            for c in range(8):
-                v += wts[c] * table[i + (c & 1), j + ((c >> 1) & 1), k + (c >> 2), s, f]
-            out[n, f] = v
+            out[n, f] = 0.0
+        for c in range(8):  # corner by corner, each field in the same order of corners
+            node = table[i + (c & 1), j + ((c >> 1) & 1), k + (c >> 2), s]
+            wc = wts[c]
+            for f in range(F.N_PATCH):
+                out[n, f] += wc * node[f]
         out[n, F.P_GAP] = g
         n += 1
     return n
@@ -120,7 +165,7 @@ def _nearest(table, count, grid, i, ti, j, tj, k, tk, dz, y_nom, z_ref, gap_max,
     n = 0
     for s in range(count[ii, jj, kk]):
         node = table[ii, jj, kk, s]
-        tan_d = math.tan(node[F.P_ANGLE])
+        tan_d = node[F.P_SLOPE]
         ry = node[F.P_Y_RAIL] - y_node
         rz = node[F.P_Z_WHEEL] - z_ref
         g = dz + node[F.P_GAP] - tan_d * dy + (ry + rz * tan_d) * droll
@@ -135,16 +180,16 @@ def _nearest(table, count, grid, i, ti, j, tj, k, tk, dz, y_nom, z_ref, gap_max,
 
 
 @njit(cache=True, inline="always")
-def lookup(table, count, grid, y_nom, z_ref, jump_tol, pose, out, gap_max=0.0, nearest=True,
+def lookup(table, count, cells, grid, y_nom, z_ref, pose, out, gap_max=0.0, nearest=True,
            prominence=0.0):
     """Patches of a wheel at pose from the table; returns their number, or NO_TABLE / NO_CELL.
 
     pose: side-local wheel pose (Q_* fields) as for ``search``; out: (MAX_PATCHES,
     N_PATCH). Only slots with gap < gap_max (m; 0: in contact) are returned, flange
-    first. In a cell where the contact jumps (e.g. S1002/UIC60 at y = 0, or the tread to
-    flange-root jump) the nearest node answers (``_nearest``: a bounded, constant cost, the
-    jump placed within half a step) if nearest, else NO_CELL. prominence (m): the search's,
-    for ``zone_split``.
+    first. In a cell that failed the build's check (cells 0: a contact jump inside, e.g.
+    S1002/UIC60 at the tread centre or toward the flange root) the nearest node answers
+    (``_nearest``: a bounded, constant cost, the jump placed within half a step) if
+    nearest, else NO_CELL. prominence (m): the search's, for ``zone_split``.
     """
     i, ti = _cell(pose[F.Q_Y] - y_nom, grid[0, 0], grid[0, 1], int(grid[0, 2]))
     j, tj = _cell(pose[F.Q_ROLL], grid[1, 0], grid[1, 1], int(grid[1, 2]))
@@ -152,11 +197,12 @@ def lookup(table, count, grid, y_nom, z_ref, jump_tol, pose, out, gap_max=0.0, n
     if i < 0 or j < 0 or k < 0:
         return NO_TABLE
     dz = pose[F.Q_Z] - z_ref
-    n = _interp_cell(table, count, grid, i, ti, j, tj, k, tk, dz, jump_tol, gap_max, out)
-    if n == NO_CELL:
-        if not nearest:
-            return NO_CELL
+    if cells[i, j, k]:
+        n = _interp_cell(table, count, grid, i, ti, j, tj, k, tk, dz, gap_max, out)
+    elif nearest:
         n = _nearest(table, count, grid, i, ti, j, tj, k, tk, dz, y_nom, z_ref, gap_max, out)
+    else:
+        return NO_CELL
     for p in range(max(n, 0)):
         out[p, F.P_PEN] = -out[p, F.P_GAP] * math.cos(out[p, F.P_ANGLE])
         out[p, F.P_Z_WHEEL] += dz  # the wheel moved with the pose
@@ -187,15 +233,14 @@ def hint(table, count, grid, y_nom, pose, margin):
 
 
 @njit(cache=True, inline="always")
-def contact(table, count, grid, y_nom, z_ref, jump_tol, w_y0, w_dy, w, r0, r_y0, r_dy, r,
-            pose, prominence, gap_max, nearest, work, out):
+def contact(table, count, cells, grid, y_nom, z_ref, w_y0, w_dy, w, r0, r_y0, r_dy, r, pose,
+            prominence, gap_max, nearest, work, out):
     """Table lookup, with the online search (deepest-point mode) outside the grid and, unless
     nearest, in cells with a contact jump. In a jump cell the search scans only the wheel
     range its corners' slots span (``hint``, widened by HINT_MARGIN): every minimum within
     the build's clearance of contact is a slot at some corner, and between the corners the
     contact moves across the wheel monotonically, so the minima that matter are inside."""
-    n = lookup(table, count, grid, y_nom, z_ref, jump_tol, pose, out, gap_max, nearest,
-               prominence)
+    n = lookup(table, count, cells, grid, y_nom, z_ref, pose, out, gap_max, nearest, prominence)
     if n >= 0:
         return n
     lo, hi = (-1.0, 1.0) if n == NO_TABLE else hint(table, count, grid, y_nom, pose,

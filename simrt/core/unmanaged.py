@@ -32,4 +32,4 @@ def model(M):
     return (unmanaged(M[0]), unmanaged(M[1]), unmanaged(M[2]), unmanaged(M[3]),
             unmanaged(M[4]), unmanaged(M[5]), unmanaged(M[6]), unmanaged(M[7]),
             unmanaged(M[8]), unmanaged(M[9]), unmanaged(M[10]), unmanaged(M[11]),
-            unmanaged(M[12]), unmanaged(M[13]))
+            unmanaged(M[12]), unmanaged(M[13]), unmanaged(M[14]))

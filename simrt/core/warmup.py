@@ -27,7 +27,8 @@ def warmup() -> None:
     cnt = np.zeros((5, 5, 5), dtype=np.int64)
     table.build_slice(y[0], y[1] - y[0], wheel, 0.46, y[0], y[1] - y[0], rail, 0.0, 0.48, grid,
                       2e-5, 5e-4, 0, work, out.copy(), pose.copy(), tab, cnt)
-    table.contact(tab, cnt, grid, 0.0, 0.48, 2e-3, y[0], y[1] - y[0], wheel, 0.46, y[0],
+    cells = np.ones((4, 4, 4), dtype=np.int64)
+    table.contact(tab, cnt, cells, grid, 0.0, 0.48, y[0], y[1] - y[0], wheel, 0.46, y[0],
                   y[1] - y[0], rail, pose, 2e-5, 0.0, False, work, out)
     prm = np.zeros(F.N_LAW)
     prm[F.L_MU0], prm[F.L_MU_A], prm[F.L_G_MOD], prm[F.L_NU] = 0.3, 1.0, 82e9, 0.28

@@ -229,16 +229,18 @@ def table_vs_online() -> Check:
     right = compare(wr, build(wr, RIGHT, cfg.table.grid(), progress=False), n=1000, seed=8,
                     side=RIGHT)["jump"]
     fig["jump_right"] = {"poses": right["poses"], "hinted_differ": right["hinted_differ"]}
-    ok = (fig["pen_um"]["p50"] <= 0.5 and fig["pen_um"]["p99"] <= 3.0 and fig["missed"] == 0
-          and jump["p50"] <= 1.0 and fig["jump"]["hinted_differ"] == right["hinted_differ"] == 0)
+    ok = (fig["pen_um"]["p50"] <= 0.2 and fig["pen_um"]["p99"] <= 1.0 and fig["missed"] == 0
+          and fig["angle_mrad"]["p99"] <= 2.0 and jump["p50"] <= 1.0
+          and fig["jump"]["hinted_differ"] == right["hinted_differ"] == 0)
     return Check(
         "geometry.table_vs_online",
         "the online search (deepest-point mode) at random poses inside the grid",
-        "interpolable cells: penetration error p50 <= 0.5 um, p99 <= 3 um (approaches are "
-        "5-60 um), no patch missed; cells with a contact jump: the search over the cell's "
-        "hinted wheel range (table_jump 'search', the default) identical to the full search "
-        "at every pose (both sides), and the nearest node ('nearest') deepest-penetration "
-        "error p50 <= 1 um",
+        "interpolable cells: penetration error p50 <= 0.2 um, p99 <= 1 um (approaches are "
+        "5-60 um; 1 um is the gap tolerance of the build's cell check), contact angle p99 "
+        "<= 2 mrad (its angle tolerance), no patch missed; cells that do not interpolate (a "
+        "contact jump inside): the search over the cell's hinted wheel range (table_jump "
+        "'search', the default) identical to the full search at every pose (both sides), "
+        "and the nearest node ('nearest') deepest-penetration error p50 <= 1 um",
         bool(ok), fig,
         notes=f"jump cells, nearest node: deepest-penetration error p99 {jump['p99']:.1f} um, "
               "the jump itself is placed within half a grid step of the true one")

@@ -24,11 +24,12 @@ def compare(wr: WheelRail, tab: ContactTable, n: int = 2000, seed: int = 0,
     Poses in interpolable cells: patches are matched by wheel position (within 2 mm);
     returns error statistics of penetration (um), rail position (mm) and contact angle
     (mrad), and the patches of the online search (pen > miss_pen) that the table missed.
-    Poses in cells with a contact jump (answered by the nearest node): the error of the
-    deepest penetration (um), which carries the load, and of the total normal approach
-    summed over patches, reported apart as ``jump``. There, too, the search scanning only
-    the cell's hinted wheel range (what ``table.contact`` runs): ``hinted_differ`` counts
-    the poses where it differs from the full search at all (any field, any patch).
+    Poses in cells that do not interpolate (a contact jump inside, found by the build's
+    check; answered by the nearest node): the error of the deepest penetration (um), which
+    carries the load, and of its rail position (mm), reported apart as ``jump``. There,
+    too, the search scanning only the cell's hinted wheel range (what ``table.contact``
+    runs): ``hinted_differ`` counts the poses where it differs from the full search at all
+    (any field, any patch).
     """
     rng = np.random.default_rng(seed)
     s = wr.side(side)

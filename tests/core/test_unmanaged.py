@@ -25,9 +25,9 @@ def _model_sum(M):
     U = model(M)
     return (U[0].sum() + U[1].sum() + U[2].sum() + U[3].sum() + U[4].sum() + U[5].sum()
             + U[6].sum() + U[7].sum() + U[8].sum() + U[9].sum() + U[10].sum() + U[11].sum()
-            + U[12].sum() + U[13].sum())
+            + U[12].sum() + U[13].sum() + U[14].sum())
 
 
 def test_model_keeps_every_array():
-    M = tuple(np.full(3, float(k)) for k in range(13)) + (np.arange(3),)
-    assert _model_sum(M) == sum(3.0 * k for k in range(13)) + 3.0
+    M = tuple(np.full(3, float(k)) for k in range(13)) + (np.arange(3), np.arange(4))
+    assert _model_sum(M) == sum(3.0 * k for k in range(13)) + 3.0 + 6.0
