@@ -278,18 +278,22 @@ def incline(raw: RawProfile, inclination: float) -> RawProfile:
     """Rail laid with an inclination (e.g. 1/40): head rotated toward the track centre.
 
     Rotation about the rail's origin by atan(inclination); the gauge side (y < 0) drops.
+    Flank points the rotation turns past vertical (60E1's 1:20 flank laid at 1:20) are
+    dropped, keeping the longest run of increasing y: ``resample`` keeps only slopes below
+    its max_angle_deg (< 90 degrees) anyway.
     """
     if inclination == 0:
         return raw
     a = math.atan(inclination)
     y = raw.y_mm * math.cos(a) - raw.z_mm * math.sin(a)
     z = raw.y_mm * math.sin(a) + raw.z_mm * math.cos(a)
-    return raw_from_points(y, z, raw.kind, f"{raw.source} inclined {inclination:g}")
+    keep = _longest_run(np.diff(y) > 0)
+    return raw_from_points(y[keep], z[keep], raw.kind, f"{raw.source} inclined {inclination:g}")
 
 
-def steep_trim(y, z, max_angle_deg: float) -> slice:
-    """The longest run of points whose segment slopes stay below max_angle_deg."""
-    ok = np.abs(np.diff(z) / np.diff(y)) <= math.tan(math.radians(max_angle_deg))
+def _longest_run(ok) -> slice:
+    """Points of the longest run of consecutive segments flagged ok (segment i joins points
+    i and i + 1)."""
     best, start = (0, 0), None
     for i, flag in enumerate(np.append(ok, False)):
         if flag and start is None:
@@ -299,6 +303,11 @@ def steep_trim(y, z, max_angle_deg: float) -> slice:
                 best = (start, i)
             start = None
     return slice(best[0], best[1] + 1)
+
+
+def steep_trim(y, z, max_angle_deg: float) -> slice:
+    """The longest run of points whose segment slopes stay below max_angle_deg."""
+    return _longest_run(np.abs(np.diff(z) / np.diff(y)) <= math.tan(math.radians(max_angle_deg)))
 
 
 def resample(raw: RawProfile, step_mm: float = 0.1, smooth_um: float = 1.0,

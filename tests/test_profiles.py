@@ -104,3 +104,17 @@ def test_estimate_cant_of_inclined_60e1():
     raw = P.raw_from_points(*rail_60e1(), "rail")
     assert P.estimate_cant(raw) == pytest.approx(0.0, abs=1e-4)
     assert P.estimate_cant(P.incline(raw, 1 / 40)) == pytest.approx(math.atan(1 / 40), abs=2e-4)
+
+
+def test_incline_drops_a_flank_turned_past_vertical():
+    from simrt.standards import rail_60e1
+
+    raw = P.raw_from_points(*rail_60e1(), "rail")
+    laid = P.incline(raw, 1 / 20)  # the 1:20 flank turns vertical: dropped, not an error
+    assert np.all(np.diff(laid.y_mm) > 0)
+    assert 0 < len(raw.y_mm) - len(laid.y_mm) < 0.1 * len(raw.y_mm)
+    assert P.estimate_cant(laid) == pytest.approx(math.atan(1 / 20), abs=2e-4)
+    # what was dropped is the gauge side's flank, steeper than any contact angle
+    a = math.atan(1 / 20)
+    y = raw.y_mm * math.cos(a) - raw.z_mm * math.sin(a)
+    assert y.min() < laid.y_mm.min() and np.isclose(y.max(), laid.y_mm.max())
