@@ -138,12 +138,10 @@ def _interp_cell(table, count, grid, i, ti, j, tj, k, tk, dz, gap_max, out):
         if g >= gap_max:
             continue
         for f in range(F.N_PATCH):
-            out[n, f] = 0.0
-        for c in range(8):  # corner by corner, each field in the same order of corners
-            node = table[i + (c & 1), j + ((c >> 1) & 1), k + (c >> 2), s]
-            wc = wts[c]
-            for f in range(F.N_PATCH):
-                out[n, f] += wc * node[f]
+            v = 0.0
+            for c in range(8):
+                v += wts[c] * table[i + (c & 1), j + ((c >> 1) & 1), k + (c >> 2), s, f]
+            out[n, f] = v
         out[n, F.P_GAP] = g
         n += 1
     return n
