@@ -6,7 +6,7 @@ against the search at its centre and face centres (CELL_TOL, ``simrt.core.table`
 cells that pass interpolate, the rest (a contact jump inside) go to the search. Tables are
 cached as ``.npz`` under ``$SIMRT_CACHE`` (default ``<repo>/.cache/simrt``), keyed by the
 SHA-256 of the placed profiles, the wheelset placement, the grid, the patch field table,
-the cell tolerances and the format version.
+the cell tolerances, the format version and the source of the kernels that compute them.
 """
 
 from __future__ import annotations
@@ -99,8 +99,15 @@ class ContactTable:
         return float(self.cells.mean())
 
 
+# the kernels a table's values come from: a change in any of them is a new table
+KERNELS = ("geometry.py", "table.py", "profiles.py", "hertz.py", "fields.py")
+
+
 def table_key(wr: WheelRail, side: Side, grid: Grid) -> str:
     h = hashlib.sha256(f"simrt-table-{FORMAT}-{F.PATCH_FIELDS!r}".encode())
+    core = Path(T.__file__).parent
+    for name in KERNELS:
+        h.update((core / name).read_bytes())
     h.update(wr.sha256.encode())
     h.update(side.wheel.sha256.encode() + side.rail.sha256.encode())
     h.update(grid.array().tobytes())

@@ -50,6 +50,13 @@ def test_cache_hit_and_key(small):
     assert tables.table_key(wr, wr.left, other) != tab.key
 
 
+def test_key_covers_the_kernel_sources(small, monkeypatch):
+    wr, tab = small
+    assert tables.table_key(wr, wr.left, SMALL) == tab.key
+    monkeypatch.setattr(tables, "KERNELS", tables.KERNELS[1:])  # as if geometry.py changed
+    assert tables.table_key(wr, wr.left, SMALL) != tab.key
+
+
 def test_outside_the_grid(small):
     wr, tab = small
     pose = np.array([0.0, tab.y_nom + 0.02, wr.left.r0, 0.0, 0.0])
