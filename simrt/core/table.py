@@ -35,6 +35,23 @@ HINT_MARGIN = 1.0e-3  # m: a jump cell's search scans its corners' slots' span p
 
 
 @njit(cache=True)
+def _slots(w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, prominence, clr_max, work, tmp):
+    """The search at pose (wheel at any height) with its minima more than clr_max (m) above
+    the deepest dropped: the slots, compacted to the front of tmp; returns their number."""
+    n = search(w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, 1.0, prominence, False, work, tmp)
+    gmin = 1.0
+    for s in range(n):
+        gmin = min(gmin, tmp[s, F.P_GAP])
+    m = 0
+    for s in range(n):
+        if tmp[s, F.P_GAP] - gmin <= clr_max:
+            for f in range(F.N_PATCH):
+                tmp[m, f] = tmp[s, f]
+            m += 1
+    return m
+
+
+@njit(cache=True)
 def build_slice(w_y0, w_dy, w, r0, r_y0, r_dy, r, y_nom, z_ref, grid, prominence, clr_max,
                 i, work, tmp, pose, table, count):
     """Fill lateral index i of table (ny, nroll, nyaw, MAX_PATCHES, N_PATCH) and count."""
@@ -45,17 +62,8 @@ def build_slice(w_y0, w_dy, w, r0, r_y0, r_dy, r, y_nom, z_ref, grid, prominence
         pose[F.Q_ROLL] = grid[1, 0] + j * grid[1, 1]
         for k in range(int(grid[2, 2])):
             pose[F.Q_YAW] = grid[2, 0] + k * grid[2, 1]
-            n = search(w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, 1.0, prominence, False,
-                       work, tmp)
-            gmin = 1.0
-            for s in range(n):
-                gmin = min(gmin, tmp[s, F.P_GAP])
-            m = 0
-            for s in range(n):
-                if tmp[s, F.P_GAP] - gmin <= clr_max:
-                    for f in range(F.N_PATCH):
-                        table[i, j, k, m, f] = tmp[s, f]
-                    m += 1
+            m = _slots(w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, prominence, clr_max, work, tmp)
+            table[i, j, k, :m] = tmp[:m]
             count[i, j, k] = m
 
 
@@ -65,7 +73,7 @@ def check_slice(w_y0, w_dy, w, r0, r_y0, r_dy, r, y_nom, z_ref, grid, prominence
     """Fill lateral index i of cells: 1 where the cell interpolates (module docstring).
 
     tol: (3,) largest error at a check point of a slot's wheel position (m), gap (m) and
-    contact angle (rad), against the search run as ``build_slice`` runs it.
+    contact angle (rad), against the slots the search gives there (``_slots``).
     """
     pose[F.Q_X] = 0.0
     pose[F.Q_Z] = z_ref
@@ -81,24 +89,13 @@ def check_slice(w_y0, w_dy, w, r0, r_y0, r_dy, r, y_nom, z_ref, grid, prominence
                 pose[F.Q_Y] = y_nom + grid[0, 0] + (i + ti) * grid[0, 1]
                 pose[F.Q_ROLL] = grid[1, 0] + (j + tj) * grid[1, 1]
                 pose[F.Q_YAW] = grid[2, 0] + (k + tk) * grid[2, 1]
-                n = search(w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, 1.0, prominence, False,
-                           work, tmp)
-                gmin = 1.0
-                for s in range(n):
-                    gmin = min(gmin, tmp[s, F.P_GAP])
-                m = _interp_cell(table, count, grid, i, ti, j, tj, k, tk, 0.0, 1.0, out)
-                q = 0
-                for s in range(n):
-                    if tmp[s, F.P_GAP] - gmin > clr_max:
-                        continue
-                    if q >= m:
-                        ok = False
-                        break
-                    ok = ok and (abs(out[q, F.P_Y_WHEEL] - tmp[s, F.P_Y_WHEEL]) <= tol[0]
-                                 and abs(out[q, F.P_GAP] - tmp[s, F.P_GAP]) <= tol[1]
-                                 and abs(out[q, F.P_ANGLE] - tmp[s, F.P_ANGLE]) <= tol[2])
-                    q += 1
-                ok = ok and q == m
+                m = _slots(w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, prominence, clr_max, work,
+                           tmp)
+                ok = m == _interp_cell(table, count, grid, i, ti, j, tj, k, tk, 0.0, 1.0, out)
+                for s in range(m):
+                    ok = ok and (abs(out[s, F.P_Y_WHEEL] - tmp[s, F.P_Y_WHEEL]) <= tol[0]
+                                 and abs(out[s, F.P_GAP] - tmp[s, F.P_GAP]) <= tol[1]
+                                 and abs(out[s, F.P_ANGLE] - tmp[s, F.P_ANGLE]) <= tol[2])
             cells[i, j, k] = 1 if ok else 0
 
 
