@@ -262,14 +262,15 @@ def ivp_baselines(m, d, t_compiled: float, t_python: float, rtol: float = 1e-5,
     return fast, slow
 
 
-def _search_share(m, d, steps: int) -> float:
-    """Share of the wheels' step-start poses, over `steps` steps from d in table mode, that
-    lie in cells the table does not interpolate (answered by the online search)."""
+def _table_calls(m, d, steps: int) -> tuple[float, float]:
+    """Shares of the wheels' step-start poses, over `steps` steps from d in table mode, that
+    the online search answers, and that it answers over a local window (``table.hint``)."""
     from simrt.core.dynamics import SCR_POSE0
     from simrt.core.step import run as run_steps
 
     scal, ws, pairs, grid, adr, cells = m.M[0], m.M[2], m.M[3], m.M[12], m.M[13], m.M[14]
-    hits = 0
+    tabs, counts, z_ref = m.M[10], m.M[11], pairs[:, F.PR_Z_REF]
+    hits = local = 0
     for _ in range(steps):
         run_steps(m.M, d, 1)
         for k in range(2 * ws.shape[0]):
@@ -281,8 +282,14 @@ def _search_share(m, d, steps: int) -> float:
             y_nom = pairs[pair, F.PR_B] - pairs[pair, F.PR_Y_RAIL0]
             idx = [T._cell(v, grid[a, 0], grid[a, 1], int(grid[a, 2]))[0] for a, v in
                    enumerate((pose[F.Q_Y] - y_nom, pose[F.Q_ROLL], pose[F.Q_YAW]))]
-            hits += min(idx) < 0 or not cells[pair, idx[0], idx[1], idx[2]]
-    return hits / (steps * 2 * ws.shape[0])
+            searched = min(idx) < 0 or cells[pair, idx[0], idx[1], idx[2]] != T.INTERP
+            hits += searched
+            if searched and min(idx) >= 0:
+                lo, hi = T.hint(tabs[pair], counts[pair], cells[pair], grid, y_nom,
+                                z_ref[pair], pose, T.HINT_MARGIN)
+                local += abs(hi - lo - 2 * T.LOCAL_M) < 1e-12
+    calls = steps * 2 * ws.shape[0]
+    return hits / calls, local / calls
 
 
 def step(quick: bool = False) -> dict:
@@ -309,7 +316,9 @@ def step(quick: bool = False) -> dict:
             out[f"{key}_realtime_factor"] = round(5e-4 / (us * 1e-6), 2)
             if key == "table_every":
                 d[:] = start
-                out["table_search_share"] = round(_search_share(m, d, n // 5), 4)
+                searched, local = _table_calls(m, d, n // 5)
+                out["table_search_share"] = round(searched, 4)
+                out["table_local_window_share"] = round(local, 4)
     # baselines: scipy's RK45 over the same derivative (online contact, as ours below),
     # compiled and interpreted; the interpreted one over a shorter span (about 6 ms a call)
     m, d = _wagon("online")

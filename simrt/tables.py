@@ -3,7 +3,8 @@
 The grid is per wheel over (lateral offset from the centred position, roll, yaw); seed
 003's default is +-10 mm x +-0.01 rad x +-0.01 rad. After the nodes, every cell is checked
 against the search at its centre and face centres (CELL_TOL, ``simrt.core.table``): only
-cells that pass interpolate, the rest (a contact jump inside) go to the search. Tables are
+cells that pass interpolate, the rest (a contact jump inside) go to the search, over a
+3 mm local window in the cells where the build found it gives the whole wheel's answer. Tables are
 cached as ``.npz`` under ``$SIMRT_CACHE`` (default ``<repo>/.cache/simrt``), keyed by the
 SHA-256 of the placed profiles, the wheelset placement, the grid, the patch field table,
 the cell tolerances, the format version and the source of the kernels that compute them.
@@ -24,7 +25,7 @@ from simrt.core import geometry as G
 from simrt.core import table as T
 from simrt.wheelrail import LEFT, Side, WheelRail
 
-FORMAT = 3  # 2: hills no longer merged (zone_split); 3: cells checked at build
+FORMAT = 4  # 2: hills no longer merged (zone_split); 3: cells checked at build; 4: LOCAL cells
 Z_LIFT = 0.02  # wheel height above r0 at which the table is built (m): clear of the rail
 CLR_MAX = 0.5e-3  # minima more than this above the deepest are not stored (m)
 # a cell interpolates if at its centre and face centres every slot is within these of the
@@ -65,7 +66,7 @@ class ContactTable:
     grid: np.ndarray  # (3, 3)
     table: np.ndarray  # (ny, nroll, nyaw, MAX_PATCHES, N_PATCH)
     count: np.ndarray  # (ny, nroll, nyaw) int64
-    cells: np.ndarray  # (ny - 1, nroll - 1, nyaw - 1) int64: 1 where the cell interpolates
+    cells: np.ndarray  # (ny - 1, nroll - 1, nyaw - 1) int64: T.INTERP, T.LOCAL or 0
     y_nom: float
     z_ref: float
     key: str
@@ -83,7 +84,8 @@ class ContactTable:
 
     def hint(self, pose: np.ndarray) -> tuple[float, float]:
         """Wheel range (m) the search scans in the pose's cell when it has a contact jump."""
-        return T.hint(self.table, self.count, self.grid, self.y_nom, pose, T.HINT_MARGIN)
+        return T.hint(self.table, self.count, self.cells, self.grid, self.y_nom, self.z_ref,
+                      pose, T.HINT_MARGIN)
 
     def interpolated(self, pose: np.ndarray) -> bool:
         """True where the pose's cell interpolates, False where it has a contact jump or is
@@ -92,11 +94,11 @@ class ContactTable:
                         int(self.grid[a, 2])) for a, q in enumerate((F.Q_Y, F.Q_ROLL, F.Q_YAW))]
         if min(c[0] for c in cell) < 0:
             return False
-        return bool(self.cells[cell[0][0], cell[1][0], cell[2][0]])
+        return bool(self.cells[cell[0][0], cell[1][0], cell[2][0]] == T.INTERP)
 
     def interpolable_fraction(self) -> float:
         """Share of cells that interpolate (the rest: nearest node or online search)."""
-        return float(self.cells.mean())
+        return float((self.cells == T.INTERP).mean())
 
 
 # the kernels a table's values come from: a change in any of them is a new table

@@ -31,7 +31,8 @@ def test_search_share_counts_the_cells_that_do_not_interpolate():
     m, d = build(veh, track, tcfg.ds_m, contact="table", speed=10.0, speed_mode="prescribed")
     disturb(m, d, 2e-3)
     start = d.copy()
-    share = bench._search_share(m, d, 40)
+    share, local = bench._table_calls(m, d, 40)
+    assert 0.0 <= local <= share
     # the same steps again, each wheel's pose checked by its own side's table
     grid = veh.wheelrail_cfg.table.grid()
     tabs = [build_table(veh.wheelrail, side, grid, progress=False) for side in (LEFT, RIGHT)]

@@ -41,6 +41,31 @@ def test_table_agrees_with_online(small):
     assert fig["jump"]["poses"] > 20 and fig["jump"]["hinted_differ"] == 0
 
 
+def test_local_windows_find_what_the_full_search_finds(small):
+    """LOCAL cells (one tread slot per corner): the search over the 3 mm window around the
+    corner slot carried deepest gives the whole wheel's patches, bit for bit."""
+    wr, tab = small
+    local = np.argwhere(tab.cells == T.LOCAL)
+    assert len(local) > 20
+    for i, j, k in local:
+        corners = tab.table[i:i + 2, j:j + 2, k:k + 2, 0, F.P_SLOPE]
+        assert (tab.count[i:i + 2, j:j + 2, k:k + 2] == 1).all()
+        assert (np.abs(corners) <= T.LOCAL_SLOPE).all()
+    rng = np.random.default_rng(3)
+    g, windows = tab.grid, 0
+    for _ in range(300):
+        cell = local[rng.integers(len(local))]
+        y, roll, yaw = (g[a, 0] + (cell[a] + rng.uniform()) * g[a, 1] for a in range(3))
+        pose = np.array([0.0, tab.y_nom + y, wr.left.r0 + 0.02, roll, yaw])
+        pose[2] -= wr.search(LEFT, pose, gap_max=1.0)[:, F.P_GAP].min() + rng.uniform(1e-6, 1e-4)
+        lo, hi = tab.hint(pose)
+        windows += abs(hi - lo - 2 * T.LOCAL_M) < 1e-12
+        np.testing.assert_array_equal(wr.search(LEFT, pose, window=(lo, hi)),
+                                      wr.search(LEFT, pose))
+    # the rest: a corner slot off the window carried within AMBIG_M of the deepest
+    assert windows > 150
+
+
 def test_cache_hit_and_key(small):
     wr, tab = small
     again = tables.build(wr, LEFT, SMALL, progress=False)
@@ -101,7 +126,7 @@ def test_the_cell_check_decides_what_interpolates(small, monkeypatch):
     monkeypatch.setattr(tables, "CELL_TOL", (0.0, 0.0, 0.0))
     strict = tables.build(wr, LEFT, SMALL, use_cache=False, progress=False)
     np.testing.assert_array_equal(loose.cells, same)
-    assert strict.cells.sum() == 0
-    assert (tab.cells <= loose.cells).all()
+    assert (strict.cells == T.INTERP).sum() == 0
+    assert ((tab.cells == T.INTERP) <= (loose.cells == T.INTERP)).all()
     assert 0.2 < tab.interpolable_fraction() < loose.interpolable_fraction()
     assert tables.table_key(wr, wr.left, SMALL) != loose.key  # the tolerances are in the key

@@ -58,7 +58,7 @@ def patch(patch_row, pose, v_o, w, v_roll, prm, table, energy, degraded_zone, ou
     a, b = patch_row[F.P_HZ_A] * s13, patch_row[F.P_HZ_B] * s13
     slip_x = vx
     slip_y = vy * math.cos(ang) + vz * math.sin(ang)
-    slip = math.hypot(slip_x, slip_y)
+    slip = math.sqrt(slip_x * slip_x + slip_y * slip_y)  # (libm hypot: 4x the time)
     mu = friction(slip, prm, table, energy, degraded_zone)
     status = 0
     fx = fy = mz = 0.0

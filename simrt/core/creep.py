@@ -77,7 +77,7 @@ def kalker_she(a, b, xi, eta, phi, n, mu, g_mod, nu):
     if st:
         return 0.0, 0.0, 0.0, st
     fx, fy, mz, st = kalker_linear(a, b, xi, eta, phi, g_mod, nu)
-    f = math.hypot(fx, fy)
+    f = math.sqrt(fx * fx + fy * fy)
     lim = mu * n
     if f <= 0.0 or lim <= 0.0:
         return (fx, fy, mz, st) if lim > 0.0 else (0.0, 0.0, 0.0, st)

@@ -280,11 +280,15 @@ def _wheel(scal, bodies, ws, pairs, pw, pr, law, ftab, tables, tcount, tcell, tg
         dy_rail += d[xo + ts]
         vy_rail = d[xo + ts + 1]
     po = int(adr[F.A_PATCHES]) + wheel * F.MAX_PATCHES * F.N_PATCH
-    fo = int(adr[F.A_FORCES]) + wheel * F.MAX_PATCHES * F.N_FORCE
-    patches = d[po:po + F.MAX_PATCHES * F.N_PATCH].reshape((F.MAX_PATCHES, F.N_PATCH))
-    forces = d[fo:fo + F.MAX_PATCHES * F.N_FORCE].reshape((F.MAX_PATCHES, F.N_FORCE))
     # per-wheel scratch: pose (5), v_o (3), w (3), loads (6), then the search's work
     wl = int(adr[F.A_WORK]) + wheel * int(adr[F.A_WORK_LEN])
+    if write:  # stage 0: the Data blocks; later stages: the wheel's scratch
+        fo = int(adr[F.A_FORCES]) + wheel * F.MAX_PATCHES * F.N_FORCE
+        patches = d[po:po + F.MAX_PATCHES * F.N_PATCH].reshape((F.MAX_PATCHES, F.N_PATCH))
+        forces = d[fo:fo + F.MAX_PATCHES * F.N_FORCE].reshape((F.MAX_PATCHES, F.N_FORCE))
+    else:
+        patches = d[wl + SCR_PATCH:wl + SCR_FORCE].reshape((F.MAX_PATCHES, F.N_PATCH))
+        forces = d[wl + SCR_FORCE:wl + WHEEL_SCRATCH].reshape((F.MAX_PATCHES, F.N_FORCE))
     pose = d[wl:wl + F.N_POSE]
     v_o = d[wl + F.N_POSE:wl + F.N_POSE + 3]
     w_l = d[wl + F.N_POSE + 3:wl + F.N_POSE + 6]
@@ -296,9 +300,6 @@ def _wheel(scal, bodies, ws, pairs, pw, pr, law, ftab, tables, tcount, tcell, tg
     pose[F.Q_Y] -= side * dy_rail
     pose[F.Q_Z] -= dz_rail
     pose[F.Q_YAW] -= dpsi_rail
-    if not write:
-        patches = d[wl + SCR_PATCH:wl + SCR_FORCE].reshape((F.MAX_PATCHES, F.N_PATCH))
-        forces = d[wl + SCR_FORCE:wl + WHEEL_SCRATCH].reshape((F.MAX_PATCHES, F.N_FORCE))
     if full:
         if scal[F.M_CONTACT_MODE] == 1.0:
             n = TB.contact(tables[pair], tcount[pair], tcell[pair], tgrid,

@@ -79,7 +79,7 @@ def _gap_node(i, w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, fr):
     return pz - value_hermite(r_dy, r, j, t)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _gap_at(eta, w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, fr):
     """Vertical gap (m) at wheel position eta between nodes (interpolated wheel data)."""
     i, t = locate(w_y0, w_dy, w.shape[1], eta)
@@ -92,7 +92,7 @@ def _gap_at(eta, w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, fr):
     return pz - value_hermite(r_dy, r, j, s)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _window(w_y0, w_dy, nw, r0, r_y0, r_dy, nr, pose, fr):
     """Wheel node range that can lie above the rail (conservative)."""
     ey, ay = fr[1], fr[3]
@@ -104,7 +104,7 @@ def _window(w_y0, w_dy, nw, r0, r_y0, r_dy, nr, pose, fr):
     return i_lo, i_hi
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _fill_patch(out, k, eta, gmin, w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, fr):
     """Evaluate every patch field at wheel position eta (m) into out[k].
 
@@ -252,7 +252,8 @@ def search(w_y0, w_dy, w, r0, r_y0, r_dy, r, pose, gap_max, prominence, centroid
             out[k, F.P_HILL] = hill if k > 0 else OUTSIDE
             hill = OUTSIDE
             k += 1
-    zone_split(out, npatch, prominence)
+    if npatch > 1:
+        zone_split(out, npatch, prominence)
     return npatch
 
 

@@ -228,7 +228,7 @@ def table_vs_online() -> Check:
     # the hinted search on the other side's table too (its own profile placement)
     right = compare(wr, build(wr, RIGHT, cfg.table.grid(), progress=False), n=1000, seed=8,
                     side=RIGHT)["jump"]
-    fig["jump_right"] = {"poses": right["poses"], "hinted_differ": right["hinted_differ"]}
+    fig["jump_right"] = {k: right[k] for k in ("poses", "hinted_differ", "local_window")}
     ok = (fig["pen_um"]["p50"] <= 0.2 and fig["pen_um"]["p99"] <= 1.0 and fig["missed"] == 0
           and fig["angle_mrad"]["p99"] <= 2.0 and jump["p50"] <= 1.0
           and fig["jump"]["hinted_differ"] == right["hinted_differ"] == 0)
@@ -239,7 +239,8 @@ def table_vs_online() -> Check:
         "5-60 um; 1 um is the gap tolerance of the build's cell check), contact angle p99 "
         "<= 2 mrad (its angle tolerance), no patch missed; cells that do not interpolate (a "
         "contact jump inside): the search over the cell's hinted wheel range (table_jump "
-        "'search', the default) identical to the full search at every pose (both sides), "
+        "'search', the default; a 3 mm local window where the corners' slots allow it, "
+        "figures local_window) identical to the full search at every pose (both sides), "
         "and the nearest node ('nearest') deepest-penetration error p50 <= 1 um",
         bool(ok), fig,
         notes=f"jump cells, nearest node: deepest-penetration error p99 {jump['p99']:.1f} um, "

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from simrt.core import fields as F
+from simrt.core import table as T
 from simrt.tables import ContactTable
 from simrt.wheelrail import LEFT, WheelRail
 
@@ -29,14 +30,14 @@ def compare(wr: WheelRail, tab: ContactTable, n: int = 2000, seed: int = 0,
     carries the load, and of its rail position (mm), reported apart as ``jump``. There,
     too, the search scanning only the cell's hinted wheel range (what ``table.contact``
     runs): ``hinted_differ`` counts the poses where it differs from the full search at all
-    (any field, any patch).
+    (any field, any patch), ``local_window`` those where the hint was a local window.
     """
     rng = np.random.default_rng(seed)
     s = wr.side(side)
     g = tab.grid
     lim = [(g[a, 0] * 0.9, (g[a, 0] + g[a, 1] * (g[a, 2] - 1)) * 0.9) for a in range(3)]
     dp, dy, da, jdeep, jpos = [], [], [], [], []
-    fallback = missed = jumps = differ = 0
+    fallback = missed = jumps = differ = local = 0
     was = wr.centroid
     wr.centroid = False
     try:
@@ -52,7 +53,9 @@ def compare(wr: WheelRail, tab: ContactTable, n: int = 2000, seed: int = 0,
                 continue
             if not tab.interpolated(pose):
                 jumps += 1
-                hinted = wr.search(side, pose, window=tab.hint(pose))
+                window = tab.hint(pose)
+                local += abs(window[1] - window[0] - 2 * T.LOCAL_M) < 1e-12
+                hinted = wr.search(side, pose, window=window)
                 differ += hinted.shape != online.shape or not np.array_equal(hinted, online)
                 deep = table[:, F.P_PEN].max() if len(table) else 0.0
                 k = int(np.argmax(online[:, F.P_PEN]))
@@ -74,6 +77,6 @@ def compare(wr: WheelRail, tab: ContactTable, n: int = 2000, seed: int = 0,
     return {"poses": n, "fallback_poses": fallback, "matched_patches": len(dp),
             "missed": missed, "pen_um": _stats(dp, 1e6), "y_rail_mm": _stats(dy, 1e3),
             "angle_mrad": _stats(da, 1e3), "interpolable_cells": tab.interpolable_fraction(),
-            "jump": {"poses": jumps, "hinted_differ": differ,
+            "jump": {"poses": jumps, "hinted_differ": differ, "local_window": local,
                      "deepest_pen_um": _stats(jdeep, 1e6),
                      "deepest_y_rail_mm": _stats(jpos, 1e3)}}
