@@ -82,8 +82,8 @@ def check_slice(w_y0, w_dy, w, r0, r_y0, r_dy, r, y_nom, z_ref, grid, prominence
                 tol, i, work, tmp, out, pose, table, count, cells):
     """Fill lateral index i of cells (module docstring): INTERP where the cell interpolates,
     else LOCAL where every corner has one slot, on the tread (tan(contact angle) at most
-    LOCAL_SLOPE), and at every check point the search over the local window (``_local``)
-    gives the slots of the whole wheel's, bit for bit; else 0.
+    LOCAL_SLOPE), and at every check point where it has a local window (``_local``; at
+    least one) the search over it gives the slots of the whole wheel's, bit for bit; else 0.
 
     tol: (3,) largest error at a check point of a slot's wheel position (m), gap (m) and
     contact angle (rad), against the slots the search gives there (``_slots``).
@@ -97,6 +97,7 @@ def check_slice(w_y0, w_dy, w, r0, r_y0, r_dy, r, y_nom, z_ref, grid, prominence
             for c in range(1, 8):
                 ok = ok and count[i + (c & 1), j + ((c >> 1) & 1), k + (c >> 2)] == nslot
             local = ok and nslot == 1
+            verified = 0  # check points where the local window was tried
             for c in range(8):  # tread contacts only: flange slopes change too fast to carry
                 local = local and abs(table[i + (c & 1), j + ((c >> 1) & 1), k + (c >> 2), 0,
                                             F.P_SLOPE]) <= LOCAL_SLOPE
@@ -116,14 +117,15 @@ def check_slice(w_y0, w_dy, w, r0, r_y0, r_dy, r, y_nom, z_ref, grid, prominence
                                      and abs(out[s, F.P_GAP] - tmp[s, F.P_GAP]) <= tol[1]
                                      and abs(out[s, F.P_ANGLE] - tmp[s, F.P_ANGLE]) <= tol[2])
                 if local:
-                    lo, hi = _local(table, count, grid, y_nom, z_ref, pose, i, ti, j, tj, k)
+                    lo, hi = _local(table, grid, y_nom, z_ref, pose, i, ti, j, tj, k)
                     if hi > lo:
+                        verified += 1
                         local = m == _slots(w_y0, w_dy, w, r0, r_y0, r_dy, r, pose,
                                             prominence, clr_max, work, out, lo, hi)
                         for s in range(m):
                             for f in range(F.N_PATCH):
                                 local = local and out[s, f] == tmp[s, f]
-            cells[i, j, k] = INTERP if ok else (LOCAL if local else 0)
+            cells[i, j, k] = INTERP if ok else (LOCAL if local and verified > 0 else 0)
 
 
 @njit(cache=True, inline="always")
@@ -258,7 +260,7 @@ def _lookup(table, count, cells, grid, y_nom, z_ref, pose, out, gap_max, nearest
 
 
 @njit(cache=True)
-def _local(table, count, grid, y_nom, z_ref, pose, i, ti, j, tj, k):
+def _local(table, grid, y_nom, z_ref, pose, i, ti, j, tj, k):
     """Local window (m) of a cell whose corners have one slot each (S1002/UIC60's contact
     jump at the tread centre): the corner slot whose gap carried to the pose (``_carried``)
     is the deepest, +- LOCAL_M on the wheel, if every corner slot farther than LOCAL_M from
@@ -309,7 +311,7 @@ def _hint(table, count, cells, grid, y_nom, z_ref, pose, margin, i, ti, j, tj, k
     if i < 0 or j < 0 or k < 0:
         return -1.0, 1.0
     if cells[i, j, k] == LOCAL:
-        lo, hi = _local(table, count, grid, y_nom, z_ref, pose, i, ti, j, tj, k)
+        lo, hi = _local(table, grid, y_nom, z_ref, pose, i, ti, j, tj, k)
         if hi > lo:
             return lo, hi
     lo, hi = 1.0, -1.0
