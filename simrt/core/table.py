@@ -259,7 +259,7 @@ def _lookup(table, count, cells, grid, y_nom, z_ref, pose, out, gap_max, nearest
     return n
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _local(table, grid, y_nom, z_ref, pose, i, ti, j, tj, k):
     """Local window (m) of a cell whose corners have one slot each (S1002/UIC60's contact
     jump at the tread centre): the corner slot whose gap carried to the pose (``_carried``)
@@ -305,7 +305,7 @@ def hint(table, count, cells, grid, y_nom, z_ref, pose, margin):
     return _hint(table, count, cells, grid, y_nom, z_ref, pose, margin, i, ti, j, tj, k)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _hint(table, count, cells, grid, y_nom, z_ref, pose, margin, i, ti, j, tj, k):
     """``hint`` in the pose's cell (``_where``)."""
     if i < 0 or j < 0 or k < 0:
