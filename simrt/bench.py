@@ -280,14 +280,13 @@ def _table_calls(m, d, steps: int) -> tuple[float, float]:
             kind = int(ws[k // 2, F.W_KIND_L if k % 2 == 0 else F.W_KIND_R])
             pair = int(d[kin + F.K_TR_SECTION]) * int(scal[F.M_N_KINDS]) + kind
             y_nom = pairs[pair, F.PR_B] - pairs[pair, F.PR_Y_RAIL0]
-            idx = [T._cell(v, grid[a, 0], grid[a, 1], int(grid[a, 2]))[0] for a, v in
-                   enumerate((pose[F.Q_Y] - y_nom, pose[F.Q_ROLL], pose[F.Q_YAW]))]
-            searched = min(idx) < 0 or cells[pair, idx[0], idx[1], idx[2]] != T.INTERP
+            i, _, j, _, k, _ = T._where(grid, y_nom, pose)
+            outside = min(i, j, k) < 0
+            searched = outside or cells[pair, i, j, k] != T.INTERP
             hits += searched
-            if searched and min(idx) >= 0:
-                lo, hi = T.hint(tabs[pair], counts[pair], cells[pair], grid, y_nom,
-                                z_ref[pair], pose, T.HINT_MARGIN)
-                local += abs(hi - lo - 2 * T.LOCAL_M) < 1e-12
+            if searched and not outside:
+                local += T.is_local(*T.hint(tabs[pair], counts[pair], cells[pair], grid, y_nom,
+                                            z_ref[pair], pose, T.HINT_MARGIN))
     calls = steps * 2 * ws.shape[0]
     return hits / calls, local / calls
 

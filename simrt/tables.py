@@ -4,10 +4,11 @@ The grid is per wheel over (lateral offset from the centred position, roll, yaw)
 003's default is +-10 mm x +-0.01 rad x +-0.01 rad. After the nodes, every cell is checked
 against the search at its centre and face centres (CELL_TOL, ``simrt.core.table``): only
 cells that pass interpolate, the rest (a contact jump inside) go to the search, over a
-3 mm local window in the cells where the build found it gives the whole wheel's answer. Tables are
-cached as ``.npz`` under ``$SIMRT_CACHE`` (default ``<repo>/.cache/simrt``), keyed by the
-SHA-256 of the placed profiles, the wheelset placement, the grid, the patch field table,
-the cell tolerances, the format version and the source of the kernels that compute them.
+3 mm local window in the cells where the build found it gives the whole wheel's answer.
+Tables are cached as ``.npz`` under ``$SIMRT_CACHE`` (default ``<repo>/.cache/simrt``),
+keyed by the SHA-256 of the placed profiles, the wheelset placement, the grid, the patch
+field table, the cell tolerances, the format version and the source of the kernels that
+compute them.
 """
 
 from __future__ import annotations
@@ -90,11 +91,8 @@ class ContactTable:
     def interpolated(self, pose: np.ndarray) -> bool:
         """True where the pose's cell interpolates, False where it has a contact jump or is
         outside the grid."""
-        cell = [T._cell(pose[q] - (self.y_nom if a == 0 else 0.0), *self.grid[a, :2],
-                        int(self.grid[a, 2])) for a, q in enumerate((F.Q_Y, F.Q_ROLL, F.Q_YAW))]
-        if min(c[0] for c in cell) < 0:
-            return False
-        return bool(self.cells[cell[0][0], cell[1][0], cell[2][0]] == T.INTERP)
+        i, _, j, _, k, _ = T._where(self.grid, self.y_nom, pose)
+        return min(i, j, k) >= 0 and bool(self.cells[i, j, k] == T.INTERP)
 
     def interpolable_fraction(self) -> float:
         """Share of cells that interpolate (the rest: nearest node or online search)."""

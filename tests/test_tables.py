@@ -59,7 +59,7 @@ def test_local_windows_find_what_the_full_search_finds(small):
         pose = np.array([0.0, tab.y_nom + y, wr.left.r0 + 0.02, roll, yaw])
         pose[2] -= wr.search(LEFT, pose, gap_max=1.0)[:, F.P_GAP].min() + rng.uniform(1e-6, 1e-4)
         lo, hi = tab.hint(pose)
-        windows += abs(hi - lo - 2 * T.LOCAL_M) < 1e-12
+        windows += T.is_local(lo, hi)
         np.testing.assert_array_equal(wr.search(LEFT, pose, window=(lo, hi)),
                                       wr.search(LEFT, pose))
     # the rest: a corner slot off the window carried within AMBIG_M of the deepest

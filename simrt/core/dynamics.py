@@ -208,12 +208,9 @@ def _suspension(scal, bodies, susp, kin, d, xo, dxo, acc):
 
 @njit(cache=True)
 def _taylor(base, now, n, pose0, pose, prominence):
-    """Patches of the step's first stage carried to the current pose to first order.
-
-    The gap's slopes are exact (envelope theorem on the minimum over the wheel): dG/dy =
-    -tan(d), dG/droll = r_y + r_z tan(d) with r the contact point relative to the wheel
-    centre; dG/dz = 1. Within one step (< 0.1 mm of motion) the neglected terms are below
-    the geometry's own resolution.
+    """Patches of the step's first stage carried to the current pose to first order
+    (``table.carried``: exact slopes of the gap). Within one step (< 0.1 mm of motion) the
+    neglected terms are below the geometry's own resolution.
     """
     dy = pose[F.Q_Y] - pose0[F.Q_Y]
     dz = pose[F.Q_Z] - pose0[F.Q_Z]
@@ -221,10 +218,9 @@ def _taylor(base, now, n, pose0, pose, prominence):
     for p in range(n):
         for f in range(F.N_PATCH):
             now[p, f] = base[p, f]
-        tan_d = base[p, F.P_SLOPE]
         ry = base[p, F.P_Y_RAIL] - pose0[F.Q_Y]
         rz = base[p, F.P_Z_WHEEL] - pose0[F.Q_Z]
-        gap = base[p, F.P_GAP] + dz - tan_d * dy + (ry + rz * tan_d) * dr
+        gap = TB.carried(base[p], dz, dy, dr, pose0[F.Q_Y], pose0[F.Q_Z])
         now[p, F.P_GAP] = gap
         now[p, F.P_PEN] = -gap * math.cos(base[p, F.P_ANGLE])
         now[p, F.P_Y_RAIL] += dy - rz * dr

@@ -174,7 +174,7 @@ def _interp_cell(table, count, grid, i, ti, j, tj, k, tk, dz, gap_max, out):
 
 
 @njit(cache=True, inline="always")
-def _carried(node, dz, dy, droll, y_node, z_ref):
+def carried(node, dz, dy, droll, y_node, z_ref):
     """Gap (m) of a node's slot carried by (dz, dy, droll) from its node (lateral y_node,
     height z_ref) to first order by its exact slopes (envelope theorem on the minimum over the
     wheel): dG/dy = -tan(d), dG/droll = r_y + r_z tan(d), r the wheel's contact point
@@ -188,7 +188,7 @@ def _carried(node, dz, dy, droll, y_node, z_ref):
 @njit(cache=True)
 def _nearest(table, count, grid, i, ti, j, tj, k, tk, dz, y_nom, z_ref, gap_max, out):
     """Across a contact jump: the nearest node's slots, each gap carried to the pose
-    (``_carried``). The jump then sits at the cell's middle, within half a step of the true
+    (``carried``). The jump then sits at the cell's middle, within half a step of the true
     one, and the gap stays continuous to first order."""
     ii = i if ti < 0.5 else i + 1
     jj = j if tj < 0.5 else j + 1
@@ -200,7 +200,7 @@ def _nearest(table, count, grid, i, ti, j, tj, k, tk, dz, y_nom, z_ref, gap_max,
     for s in range(count[ii, jj, kk]):
         node = table[ii, jj, kk, s]
         rz = node[F.P_Z_WHEEL] - z_ref
-        g = _carried(node, dz, dy, droll, y_node, z_ref)
+        g = carried(node, dz, dy, droll, y_node, z_ref)
         if g >= gap_max:
             continue
         for f in range(F.N_PATCH):
@@ -262,7 +262,7 @@ def _lookup(table, count, cells, grid, y_nom, z_ref, pose, out, gap_max, nearest
 @njit(cache=True, inline="always")
 def _local(table, grid, y_nom, z_ref, pose, i, ti, j, tj, k):
     """Local window (m) of a cell whose corners have one slot each (S1002/UIC60's contact
-    jump at the tread centre): the corner slot whose gap carried to the pose (``_carried``)
+    jump at the tread centre): the corner slot whose gap carried to the pose (``carried``)
     is the deepest, +- LOCAL_M on the wheel, if every corner slot farther than LOCAL_M from
     it is carried more than AMBIG_M above it; else (1, -1), no window."""
     g_best, eta_best = 1.0, 0.0
@@ -270,7 +270,7 @@ def _local(table, grid, y_nom, z_ref, pose, i, ti, j, tj, k):
     # (simple loops: one fused, branchy loop over the corners ran 3x slower)
     for c in range(8):
         ii, jj, kk = i + (c & 1), j + ((c >> 1) & 1), k + (c >> 2)
-        g = _carried(table[ii, jj, kk, 0], 0.0, (ti - (c & 1)) * grid[0, 1],
+        g = carried(table[ii, jj, kk, 0], 0.0, (ti - (c & 1)) * grid[0, 1],
                      (tj - ((c >> 1) & 1)) * grid[1, 1], y_nom + grid[0, 0] + ii * grid[0, 1],
                      z_ref)
         eta = table[ii, jj, kk, 0, F.P_Y_WHEEL]
@@ -281,12 +281,17 @@ def _local(table, grid, y_nom, z_ref, pose, i, ti, j, tj, k):
         return 1.0, -1.0
     for c in range(8):
         ii, jj, kk = i + (c & 1), j + ((c >> 1) & 1), k + (c >> 2)
-        if abs(table[ii, jj, kk, 0, F.P_Y_WHEEL] - eta_best) > LOCAL_M and _carried(
+        if abs(table[ii, jj, kk, 0, F.P_Y_WHEEL] - eta_best) > LOCAL_M and carried(
                 table[ii, jj, kk, 0], 0.0, (ti - (c & 1)) * grid[0, 1],
                 (tj - ((c >> 1) & 1)) * grid[1, 1], y_nom + grid[0, 0] + ii * grid[0, 1],
                 z_ref) < g_best + AMBIG_M:
             return 1.0, -1.0
     return eta_best - LOCAL_M, eta_best + LOCAL_M
+
+
+def is_local(lo: float, hi: float) -> bool:
+    """Whether a wheel range from ``hint`` is a local window (for figures and tests)."""
+    return abs(hi - lo - 2.0 * LOCAL_M) < 1e-12
 
 
 @njit(cache=True)

@@ -54,7 +54,7 @@ def compare(wr: WheelRail, tab: ContactTable, n: int = 2000, seed: int = 0,
             if not tab.interpolated(pose):
                 jumps += 1
                 window = tab.hint(pose)
-                local += abs(window[1] - window[0] - 2 * T.LOCAL_M) < 1e-12
+                local += T.is_local(*window)
                 hinted = wr.search(side, pose, window=window)
                 differ += hinted.shape != online.shape or not np.array_equal(hinted, online)
                 deep = table[:, F.P_PEN].max() if len(table) else 0.0
