@@ -10,4 +10,8 @@ from .codec import (
     frame_crc,
 )
 
-__all__ = ["DEFAULT_DBC", "REASONS", "Codec", "Decoded", "Signals", "crc8_sae_j1850", "frame_crc"]
+# a CAN process (bridge, reference ECU) prints this line on stdout once its bus is open
+READY = "ready"
+
+__all__ = ["DEFAULT_DBC", "READY", "REASONS", "Codec", "Decoded", "Signals", "crc8_sae_j1850",
+           "frame_crc"]

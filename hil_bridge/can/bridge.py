@@ -50,6 +50,7 @@ import can
 
 from simrt.runtime.io import IO_OUT, IoPort
 
+from . import READY
 from .codec import DEFAULT_DBC, REASONS, Codec, Signals
 
 SIM_STATES = {"configured": 0, "armed": 1, "running": 2, "stopped": 3, "faulted": 4}
@@ -412,6 +413,7 @@ def main(argv: list[str] | None = None) -> int:
         axles = a.axles or min(4, int(spec["n_axles"]))
         with CanBridge(port, cfg, a.dbc, axles=axles, tx_period_s=a.tx_period,
                        status_period_s=a.status_period, inputs=a.inputs) as bridge:
+            print(READY, flush=True)  # the bus is open: the supervisor may call the rig ready
             bridge.run(stop)
             st = bridge.stats()
             st["events"] = bridge.events[-100:]

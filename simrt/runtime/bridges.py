@@ -10,8 +10,11 @@ ECUs under test are real.
 from __future__ import annotations
 
 import json
+import os
+import select
 import subprocess
 import sys
+import time
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -27,6 +30,7 @@ class CanCfg(_Strict):
     port: Annotated[int, Field(ge=0, lt=65536)] = 0  # remote: 0 picks a free port
     inputs: list[Literal["wsp", "traction", "pressure"]] = ["wsp"]
     tx_period_s: Annotated[float, Field(gt=0, le=1)] = 0.01
+    ready_timeout_s: Annotated[float, Field(gt=0, le=600)] = 60.0  # bridge on the bus (s)
 
 
 class EcuCfg(_Strict):
@@ -82,6 +86,10 @@ class Bridges:
                 self.ecu_proc = self._ecu("wsp")
             if self.ecu.traction:
                 self.traction_proc = self._ecu("traction")
+            for what, proc in (("CAN bridge", self.bridge), ("reference WSP ECU", self.ecu_proc),
+                               ("reference traction ECU", self.traction_proc)):
+                if proc is not None:
+                    self._await_ready(proc, what)
         if self.zen.enabled:
             from hil_bridge.zenoh.bridge import ZenohBridge
             from hil_bridge.zenoh.config import local_config
@@ -90,6 +98,32 @@ class Bridges:
                                      self.handler, telemetry_hz=self.zen.telemetry_hz,
                                      setpoint_hz=self.zen.setpoint_hz)
             self.zenoh.start()
+
+    def _await_ready(self, proc: subprocess.Popen, what: str) -> None:
+        """Wait until the CAN process ``proc`` (named ``what`` in errors) has opened its bus
+        (its ``ready`` line on stdout), so that the rig is called ready only once frames sent
+        to it are received. Raises RuntimeError naming the cause if it exits first or takes
+        over ``[can] ready_timeout_s``."""
+        from hil_bridge.can import READY
+
+        fd, line = proc.stdout.fileno(), b""
+        t_end = time.monotonic() + self.can.ready_timeout_s
+        while not line.endswith(b"\n"):
+            left = t_end - time.monotonic()
+            if left <= 0:
+                raise RuntimeError(f"the {what} did not open its bus ({self.can.interface} "
+                                   f"{self.can.channel}) within [can] ready_timeout_s = "
+                                   f"{self.can.ready_timeout_s:g} s")
+            if select.select([fd], [], [], min(left, 0.2))[0]:
+                b = os.read(fd, 1)  # unbuffered: stop() reads the rest through communicate
+                if not b:
+                    break
+                line += b
+        if line.strip().decode(errors="replace") != READY:
+            code = proc.wait(5)
+            err = proc.stderr.read()[-2000:] if proc.stderr else ""
+            raise RuntimeError(f"the {what} exited with code {code} before it opened its "
+                               f"bus: {err.strip() or line.decode(errors='replace')}")
 
     def _spawn(self, args: list[str]) -> subprocess.Popen:
         return subprocess.Popen([sys.executable, *args], cwd=ROOT, stdout=subprocess.PIPE,
@@ -122,7 +156,8 @@ class Bridges:
                 p.kill()
                 out, err = p.communicate()
             try:
-                self.results[name] = json.loads(out) if out.strip() else {}
+                last = out.strip().splitlines()[-1:]  # the final stats line (after 'ready')
+                self.results[name] = json.loads(last[0]) if last else {}
             except json.JSONDecodeError:
                 self.results[name] = {"stdout": out[-2000:]}
             self.results[name]["exit_code"] = p.returncode

@@ -28,6 +28,7 @@ from typing import Any
 import can
 import numpy as np
 
+from .. import READY
 from ..codec import DEFAULT_DBC, Codec, Signals
 from .traction import TractionController, TractionParams
 from .wsp import WspController, WspParams
@@ -144,6 +145,13 @@ def run_wsp_ecu(bus_config: dict[str, Any], dbc_path: str | Path = DEFAULT_DBC,
     return ecu
 
 
+def _announce(ready: threading.Event) -> None:
+    """Print the READY line on stdout once the bus is open (the daemon waits
+    for it before it calls the rig ready)."""
+    ready.wait()
+    print(READY, flush=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m hil_bridge.can.ecu.run",
                                  description="simrt reference WSP or traction ECU on CAN")
@@ -162,8 +170,9 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(sig, lambda *_: stop.set())
     ecu = (TractionEcu(a.dbc, n_axles=a.axles) if a.kind == "traction"
            else WspEcu(a.dbc, n_axles=a.axles))
+    threading.Thread(target=_announce, args=(ecu.ready,), daemon=True).start()
     run_wsp_ecu(cfg, stop_event=stop, ecu=ecu)
-    print(json.dumps(ecu.stats()))
+    print(json.dumps(ecu.stats()), flush=True)
     return 0
 
 

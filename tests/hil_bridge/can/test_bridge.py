@@ -16,7 +16,7 @@ import can
 import numpy as np
 import pytest
 
-from hil_bridge.can import remote
+from hil_bridge.can import READY, remote
 from hil_bridge.can.bridge import SIM_STATES, CanBridge, main
 from hil_bridge.can.codec import Codec
 from hil_bridge.can.ecu import VALVE_NONE, VALVE_VENT
@@ -498,6 +498,7 @@ def test_bridge_process_via_remote(tmp_path):
                     proc.communicate()
         assert ok, err
         assert proc.returncode == 0, err
+        assert out.splitlines()[0] == READY  # once the bus was open, before the stats
         st = json.loads(out.strip().splitlines()[-1])
         assert st["tx"] > 0 and st["rx_ok"] > 0 and st["cycles"] > 0
         assert sum(st["rx_rejected"].values()) == 0

@@ -240,3 +240,31 @@ def test_wsp_reference_recovery_probe_finds_the_vehicle_speed():
     assert no_probe > 0.35
     assert with_probe < 0.2
     assert c.ref_mps == pytest.approx(30.0 - 0.5 * 10.0, rel=0.1)
+
+
+def test_ecu_process_says_ready_once_its_bus_is_open():
+    """The daemon waits for this line before it calls the rig ready; the stats come last."""
+    import json
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from hil_bridge.can import READY, remote
+
+    root = Path(__file__).resolve().parents[3]
+    with remote.start_server(f"test-ecu-{uuid.uuid4().hex}", 0) as srv:
+        p = subprocess.Popen([sys.executable, "-m", "hil_bridge.can.ecu.run", "--interface",
+                              "remote", "--channel", srv.url], cwd=root, text=True,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        try:
+            first = p.stdout.readline().strip()
+            p.send_signal(signal.SIGTERM)
+            out, err = p.communicate(timeout=10)
+        finally:
+            if p.poll() is None:
+                p.kill()
+                p.communicate()
+    assert first == READY, err
+    assert p.returncode == 0, err
+    assert "rx_ok" in json.loads(out.strip().splitlines()[-1])

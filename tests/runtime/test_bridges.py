@@ -1,0 +1,53 @@
+"""Bridges: the rig is called ready only once the CAN bridge process has opened its bus."""
+
+import time
+
+import pytest
+
+from simrt.runtime.bridges import Bridges, CanCfg, EcuCfg, ZenohCfg
+
+
+def _bridges(tmp_path, code: str, timeout_s: float = 30.0) -> Bridges:
+    """Bridges whose 'CAN bridge' is ``python -c code`` (spawned as the real one is)."""
+    b = Bridges(CanCfg(enabled=True, ready_timeout_s=timeout_s), EcuCfg(), ZenohCfg(), "t", 1,
+                {}, tmp_path, None, None)
+    b.bridge = b._spawn(["-c", code])
+    return b
+
+
+def _end(b: Bridges) -> dict:
+    if b.bridge.poll() is None:
+        b.bridge.kill()
+    return b.stop()
+
+
+def test_waits_for_the_ready_line(tmp_path):
+    b = _bridges(tmp_path, "import time; time.sleep(0.3); print('ready', flush=True); "
+                           "time.sleep(30)")
+    t0 = time.monotonic()
+    b._await_ready(b.bridge, "CAN bridge")
+    assert time.monotonic() - t0 >= 0.3 and b.bridge.poll() is None  # ready, still running
+    assert b.stop()["can_bridge"]["exit_code"] == -15  # SIGTERM before it printed its stats
+
+
+def test_stats_after_ready_are_parsed(tmp_path):
+    b = _bridges(tmp_path, "import json; print('ready', flush=True); print(json.dumps({'tx': 7}))")
+    b._await_ready(b.bridge, "CAN bridge")
+    b.bridge.wait(10)
+    assert b.stop()["can_bridge"] == {"tx": 7, "exit_code": 0}
+
+
+def test_a_bridge_that_exits_first_names_its_code_and_error(tmp_path):
+    b = _bridges(tmp_path, "import sys; sys.stderr.write('no such bus'); sys.exit(3)")
+    with pytest.raises(RuntimeError, match=r"CAN bridge exited with code 3 before it opened "
+                                           r"its bus: no such bus"):
+        b._await_ready(b.bridge, "CAN bridge")
+    _end(b)
+
+
+def test_a_bridge_that_never_opens_its_bus_times_out(tmp_path):
+    b = _bridges(tmp_path, "import time; time.sleep(30)", timeout_s=0.5)
+    with pytest.raises(RuntimeError,
+                       match=r"CAN bridge did not open its bus .* ready_timeout_s = 0.5 s"):
+        b._await_ready(b.bridge, "CAN bridge")
+    _end(b)
