@@ -10,6 +10,7 @@ contact height.
 from __future__ import annotations
 
 import hashlib
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -198,6 +199,7 @@ def _initial(model: Model, d: np.ndarray, s0: float, speed: float) -> None:
         b = int(ws[w, F.W_BODY])
         x[int(bodies[b, F.B_STATE]) + F.D_Z] = model.vehicle.wheelrail.touch_height(
             LEFT, 0.0, 0.0, 0.0, penetration=1e-4)
+    _seat_on_displaced_rails(model, d)
     nominal = x.copy()
     q_eq = static_equilibrium(model, d)
     for _ in range(3 if loads else 0):  # the springs relax as the wheels settle: top up
@@ -227,6 +229,31 @@ def _initial(model: Model, d: np.ndarray, s0: float, speed: float) -> None:
     model.settings["static"] = static_report(model, d)
 
 
+def _seat_on_displaced_rails(model: Model, d: np.ndarray) -> None:
+    """Height and roll of each wheelset pressed 0.1 mm into rails that the track displaces
+    where it stands (alignment, gauge, level, cross-level): a 15 mm wider gauge changes
+    the touching height by more than the Hertz approach, and a wheel off its rail gives the
+    static solve no gradient. Nothing changes on undisplaced rails."""
+    bodies, ws, adr = model.M[1], model.M[2], model.adr
+    wr = model.vehicle.wheelrail
+    x = model.state(d)
+    deriv(model.M, d, int(adr[F.A_STATE]), int(adr[F.A_DERIV]), 0)  # the track rows in kin
+    for w in range(ws.shape[0]):
+        b = int(ws[w, F.W_BODY])
+        k = int(adr[F.A_KIN]) + b * F.N_KIN
+        align, half_g = d[k + F.K_TR_ALIGN], 0.5 * d[k + F.K_TR_GAUGE]
+        level, half_c = d[k + F.K_TR_LEVEL], 0.5 * d[k + F.K_TR_CROSS]
+        if align == 0.0 and half_g == 0.0 and level == 0.0 and half_c == 0.0:
+            continue
+        # the wheel of side s sits on its rail as at y_ws = -(align + s half_g), z up level +
+        # s half_c (dynamics._wheel's rail displacement)
+        z_l = wr.touch_height(LEFT, -(align + half_g), 0.0, 0.0, penetration=1e-4) + level + half_c
+        z_r = wr.touch_height(RIGHT, -(align - half_g), 0.0, 0.0, penetration=1e-4) + level - half_c
+        st = int(bodies[b, F.B_STATE])
+        x[st + F.D_Z] = 0.5 * (z_l + z_r)
+        x[st + F.D_ROLL] = 0.5 * (z_l - z_r) / wr.left.b
+
+
 def disturb(model: Model, d: np.ndarray, lateral_m: float) -> None:
     """Move every wheelset laterally by lateral_m and let it settle vertically (roll, height
     and the bodies above), the lateral positions and yaws held, at standstill; then roll at
@@ -235,9 +262,10 @@ def disturb(model: Model, d: np.ndarray, lateral_m: float) -> None:
     x = model.state(d)
     bodies, ws = model.M[1], model.M[2]
     speed = x[1]
-    hold = []
+    hold, seats = [], []
     for w in range(ws.shape[0]):
         st = int(bodies[int(ws[w, F.W_BODY]), F.B_STATE])
+        seats.append((st, x[st + F.D_Y]))
         x[st + F.D_Y] += lateral_m
         x[st + 6:st + 12] = 0.0
         hold += [st + F.D_Y, st + F.D_YAW]
@@ -246,7 +274,23 @@ def disturb(model: Model, d: np.ndarray, lateral_m: float) -> None:
         st = int(bodies[b, F.B_STATE])
         if st >= 0:
             x[st + 6:st + 12] = 0.0
-    x[:] = static_equilibrium(model, d, hold)
+    moved = x.copy()
+    try:
+        x[:] = static_equilibrium(model, d, hold)
+    except EquilibriumError:
+        # the move changed the wheels' heights by more than their elastic approach (a cone,
+        # a widened gauge) and left a wheel off its rail, where the solve has no gradient:
+        # move in steps of SEAT_STEP, each solved from the last
+        n = math.ceil(abs(lateral_m) / SEAT_STEP)
+        for k in range(1, n + 1):
+            for st, y0 in seats:
+                x[st + F.D_Y] = y0 + lateral_m * k / n
+            try:
+                x[:] = static_equilibrium(model, d, hold)
+            except EquilibriumError as e:
+                x[:] = moved
+                raise EquilibriumError(f"moving the wheelsets by {lateral_m * 1e3:g} mm, step "
+                                       f"{k} of {n}: {e}") from e
     _roll_at(model, x, speed)
 
 
@@ -275,10 +319,19 @@ def _free_positions(model: Model) -> np.ndarray:
     return np.array(idx, dtype=int)
 
 
+EQ_TOL = 1e-2  # N (N m): largest residual generalized force of a static solution
+SEAT_STEP = 0.1e-3  # m: lateral step of disturb()'s stepped solve
+
+
+class EquilibriumError(RuntimeError):
+    """The static solve ended with a residual force above EQ_TOL."""
+
+
 def static_equilibrium(model: Model, d: np.ndarray, hold=()) -> np.ndarray:
     """Positions with zero generalized forces at standstill (least squares); returns the state.
 
-    hold: state indices kept where they are (e.g. an imposed lateral displacement).
+    hold: state indices kept where they are (e.g. an imposed lateral displacement). Raises
+    EquilibriumError (the state left as it was) if a residual force stays above EQ_TOL.
     """
     scal = model.M[0]
     mode = scal[F.M_SPEED_MODE]
@@ -286,6 +339,7 @@ def static_equilibrium(model: Model, d: np.ndarray, hold=()) -> np.ndarray:
     adr = model.adr
     xo, dxo = int(adr[F.A_STATE]), int(adr[F.A_DERIV])
     x = model.state(d)
+    x0 = x.copy()
     held = set(hold)
     idx = np.array([i for i in _free_positions(model) if i not in held], dtype=int)
     scale = np.array([_inertia_of(model, i) for i in idx])
@@ -299,6 +353,14 @@ def static_equilibrium(model: Model, d: np.ndarray, hold=()) -> np.ndarray:
                         max_nfev=4000)
     x[idx] = sol.x
     scal[F.M_SPEED_MODE] = mode
+    worst = int(np.argmax(np.abs(sol.fun)))
+    force = abs(sol.fun[worst]) * 1e4  # the residual back in N (N m for a rotation)
+    if not force <= EQ_TOL:
+        x[:] = x0  # the state as it was
+        raise EquilibriumError(
+            f"no static equilibrium: residual {force:.3g} N (or N m) on "
+            f"{model.layout.state_names[idx[worst]]} after {sol.nfev} evaluations "
+            f"(tolerance {EQ_TOL:g}); a wheel may have been left off its rail")
     return x.copy()
 
 

@@ -270,6 +270,31 @@ def _gravity_stiffness(cf, amp_mm, wheel_load_n):
     return abs(hi - lo) / (2 * amp_mm * 1e-3)
 
 
+def _cone_pair(wr, slope):
+    """The pair wr with both wheels replaced by a cone of the given slope (tan), same rail,
+    gauge and wheelset (a cone has no contact-angle difference: no gravitational stiffness)."""
+    from simrt.profiles import load_profile, raw_from_points
+    from simrt.wheelrail import WheelRail
+
+    y = np.linspace(-70.0, 60.0, 1301)
+    rail = load_profile(ROOT / "profiles" / "MBench_UIC60_v3.prr")
+    return WheelRail(raw_from_points(y, -slope * y, "wheel"), rail, wr.left.r0, gauge=wr.gauge,
+                     inclination=wr.inclination, flange_back_distance=wr.flange_back_distance,
+                     prominence=wr.prominence)
+
+
+def _equivalent_cone(wr, gamma_e, amp_mm):
+    """Cone slope whose EN 15302 equivalent conicity at amp_mm (on wr's rail) is gamma_e."""
+    from scipy.optimize import brentq
+
+    from simrt.conicity import contact_functions, equivalent_conicity
+
+    def err(slope):
+        cf = contact_functions(_cone_pair(wr, slope), 2 * amp_mm, 0.1)
+        return equivalent_conicity(cf.y_mm, cf.delta_r_mm, amp_mm) - gamma_e
+    return brentq(err, 0.02, 0.6, xtol=1e-5)
+
+
 @check("dynamics.manchester_hunting_frequency")
 def manchester_hunting_frequency() -> Check:
     from simrt.config import load_wheelrail
@@ -311,6 +336,17 @@ def manchester_hunting_frequency() -> Check:
                                                "first_period_peak_mm": round(peak * 1e3, 2),
                                                "rel_dev": round(f / np.mean(ref) - 1, 3)}
         figs[f"{v}_m_s"] = row
+    # diagnostic, not the criterion: the same wagon on the quasi-linear equivalent of its
+    # pair, a cone with the pair's equivalent conicity at the release amplitude
+    slope = _equivalent_cone(wr, g3, RELEASES_MM[0])
+    veh_c = load_vehicle(MANCHESTER)
+    veh_c.wheelrail = _cone_pair(wr, slope)
+    cone = {"cone_tan": round(slope, 4), "tan_gamma_e": round(g3, 3)}
+    for v, ref in SEED000_FREQ.items():
+        m, d0 = _build(veh_c, contact="online", speed=float(v), speed_mode="prescribed")
+        f = _first_period(m, d0, RELEASES_MM[0] * 1e-3)[2]
+        cone[f"{v}_m_s"] = {"f_Hz": round(f, 2), "rel_dev": round(f / np.mean(ref) - 1, 3)}
+    figs["equivalent_cone"] = cone
     _finish(ax, save, figs, xlabel="time (s)", ylabel="leading wheelset y (mm)",
             title="Manchester wagon released from 3 mm", legend_size=8)
     return Check("dynamics.manchester_hunting_frequency",
@@ -328,7 +364,11 @@ def manchester_hunting_frequency() -> Check:
                        "gravitational stiffness alone (the figures, secant at 1 and 3 mm) gives "
                        "the bogie a lateral mode at 3.5-4.9 Hz, the band ours rise into. The "
                        "seed gives neither its rail inclination in these runs nor its "
-                       "disturbance")
+                       "disturbance. Diagnostic (figures equivalent_cone): the same wagon on a "
+                       "cone with this pair's tan g_e at 3 mm, which has no contact-angle "
+                       "difference, runs within 6-15 % below the seed at every speed; so the "
+                       "vehicle's inertia, suspension and creep forces agree with the seed, and "
+                       "the gap is this pair's geometry at small amplitude")
 
 
 @check("dynamics.manchester_curving")

@@ -52,3 +52,11 @@ def test_s1002_hundredths(results):
 def test_all_nine_en15302_cases(results):
     f = results["en15302.delta_r_from_profiles"].figures
     assert all(f[f"E{i}"]["within_annex_f"] for i in range(1, 10))
+
+
+def test_hunting_frequency_on_the_equivalent_cone(results):
+    """The vehicle itself (inertia, suspension, creep) against seed 000: on a cone with the
+    pair's equivalent conicity at the release amplitude, within the check's 20 %."""
+    f = results["dynamics.manchester_hunting_frequency"].figures["equivalent_cone"]
+    assert 0.05 < f["cone_tan"] < 0.4 and f["tan_gamma_e"] > 0.1
+    assert all(abs(f[f"{v}_m_s"]["rel_dev"]) <= 0.2 for v in (25, 40, 55, 70)), f
