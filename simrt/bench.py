@@ -300,7 +300,7 @@ def step(quick: bool = False) -> dict:
     reps = 2 if quick else 3
     out = {}
     for contact in ("table", "online"):
-        for stages in ("every", "first"):
+        for stages in ("moved", "every", "first"):  # the default first
             m, d = _wagon(contact, contact_stages=stages)
             run_steps(m.M, d, 10)
             start = d.copy()
@@ -313,6 +313,14 @@ def step(quick: bool = False) -> dict:
             key = f"{contact}_{stages}"
             out[f"{key}_us_per_step"] = round(us, 2)
             out[f"{key}_realtime_factor"] = round(5e-4 / (us * 1e-6), 2)
+            if stages == "moved":  # the share of wheel calls (4 per step) that searched
+                from simrt.core.dynamics import SCR_SEARCHES
+
+                adr, nw = m.M[13], 2 * m.M[2].shape[0]
+                o = int(adr[F.A_WORK]) + SCR_SEARCHES
+                before = sum(start[o + k * int(adr[F.A_WORK_LEN])] for k in range(nw))
+                after = sum(d[o + k * int(adr[F.A_WORK_LEN])] for k in range(nw))
+                out[f"{key}_search_share"] = round((after - before) / (4 * n * nw), 4)
             if key == "table_every":
                 d[:] = start
                 searched, local = _table_calls(m, d, n // 5)
@@ -320,14 +328,14 @@ def step(quick: bool = False) -> dict:
                 out["table_local_window_share"] = round(local, 4)
     # baselines: scipy's RK45 over the same derivative (online contact, as ours below),
     # compiled and interpreted; the interpreted one over a shorter span (about 6 ms a call)
-    m, d = _wagon("online")
+    m, d = _wagon("online", contact_stages="every")  # a pure derivative, as scipy expects
     base, slow = ivp_baselines(m, d, 0.05 if quick else 0.2, 0.002 if quick else 0.01)
-    ours = out["online_every_us_per_step"] * 1e-6 / 5e-4  # wall s per simulated s
+    ours = out["online_moved_us_per_step"] * 1e-6 / 5e-4  # wall s per simulated s
     out["solve_ivp_rk45"] = base
     out["solve_ivp_rk45_python"] = slow
     out["speedup_vs_solve_ivp"] = round(base["wall_s_per_sim_s"] / ours, 1)
     out["speedup_vs_solve_ivp_python"] = round(slow["wall_s_per_sim_s"] / ours, 1)
-    out["goals"] = {"table_every_us_per_step": 25.0, "online_every_us_per_step": 250.0,
+    out["goals"] = {"table_moved_us_per_step": 25.0, "online_moved_us_per_step": 250.0,
                     "speedup_vs_solve_ivp": 100.0, "speedup_vs_solve_ivp_python": 100.0}
     out["met"] = {k: (out[k] >= g if k.startswith("speedup") else out[k] <= g)
                   for k, g in out["goals"].items()}

@@ -319,8 +319,10 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--wait", choices=["spin", "yield"],
                    help="override the layout's wait policy (yield when oversubscribed)")
     r.add_argument("--contact", choices=["table", "online"], default="table")
-    r.add_argument("--contact-stages", choices=["every", "first"], default="every",
-                   help="contact search once per step (carried to the stages) or per stage")
+    r.add_argument("--contact-stages", choices=["every", "first", "moved"], default="moved",
+                   help="contact search per stage, once per step (carried to the stages), or "
+                        "once the wheel has moved 0.5 um from the last search (carried until "
+                        "then; the default)")
     r.add_argument("--law", choices=["kalker", "kalker-she", "fastsim", "polach",
                                      "polach-dry", "polach-wet"])
     r.add_argument("--mu", type=float, help="friction coefficient (replaces the vehicle's)")

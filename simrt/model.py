@@ -25,6 +25,8 @@ from simrt.tables import build as build_table
 from simrt.vehicles import Vehicle
 from simrt.wheelrail import LEFT, RIGHT, WheelRail
 
+STAGES = ("every", "first", "moved")  # contact_stages, by their model scalar 0, 1, 2
+
 PAD_WHEEL = -1.0  # radius offset (m) of padding nodes: far from any rail
 PAD_RAIL = -1.0  # rail height (m) of padding nodes
 
@@ -77,7 +79,7 @@ def build(vehicle: Vehicle, track: np.ndarray, track_ds: float, dt: float = 5e-4
           method: str = "rk4", contact: str = "table", law: ContactLaw | None = None,
           speed: float = 20.0, speed_mode: str = "state", grid: Grid | None = None,
           rails: list[WheelRail] | None = None, s0: float | None = None,
-          contact_stages: str = "every", table_jump: str = "search") -> tuple[Model, np.ndarray]:
+          contact_stages: str = "moved", table_jump: str = "search") -> tuple[Model, np.ndarray]:
     """A model and its initial Data (static equilibrium at the start of the track).
 
     rails: extra wheel-rail placements for rail sections 1, 2, ... (section 0: the vehicle's).
@@ -88,7 +90,12 @@ def build(vehicle: Vehicle, track: np.ndarray, track_ds: float, dt: float = 5e-4
     looks up) at each integrator stage; "first" once per step, carrying the patches to the
     later stages to first order: half the cost and the same curving forces, but a contact
     jump then lags a step, which sustains a 1.8 mm cycle of the single wheelset at mu 0.05
-    that "every" damps out.
+    that "every" damps out; "moved" (the default) searches at any stage once the wheel is
+    more than dynamics.CARRY_Y (0.5 um) laterally, CARRY_ROLL or CARRY_YAW from where it
+    last searched, and carries that search's patches to first order until then (height
+    exactly): a jump lags by at most 0.5 um of lateral motion (a 0.5 um change of the start
+    alone moves the released wagon as much), at 0.75 (table) and 0.3 (online) times the
+    cost of "every" (``simrt bench step``).
     """
     law = law or vehicle.cfg.contact
     wheelrails = [vehicle.wheelrail] + list(rails or [])
@@ -153,10 +160,11 @@ def build(vehicle: Vehicle, track: np.ndarray, track_ds: float, dt: float = 5e-4
     scal[F.M_METHOD] = 1.0 if method == "dopri5" else 0.0
     scal[F.M_N_KINDS] = 2
     scal[F.M_DT] = dt
-    if contact_stages not in ("first", "every") or table_jump not in ("search", "nearest"):
-        raise ValueError(f"contact_stages 'first' or 'every' (got {contact_stages!r}), "
+    if contact_stages not in STAGES or table_jump not in ("search", "nearest"):
+        raise ValueError(f"contact_stages one of {', '.join(map(repr, STAGES))} (got "
+                         f"{contact_stages!r}), "
                          f"table_jump 'search' or 'nearest' (got {table_jump!r})")
-    scal[F.M_CONTACT_STAGES] = 1.0 if contact_stages == "first" else 0.0
+    scal[F.M_CONTACT_STAGES] = float(STAGES.index(contact_stages))
     M = (scal, bodies, ws, pairs, pw, pr, susp, track, law.params(), law.table(), tables,
          tcount, tgrid, layout.adr, tcell)
     model = Model(M, layout, vehicle, track, law,
@@ -203,7 +211,7 @@ def _initial(model: Model, d: np.ndarray, s0: float, speed: float) -> None:
     nominal = x.copy()
     q_eq = static_equilibrium(model, d)
     for _ in range(3 if loads else 0):  # the springs relax as the wheels settle: top up
-        deriv(model.M, d, xo, int(adr[F.A_DERIV]), 0)
+        _pure_deriv(model, d)
         q_sum = model.layout.view(d, "out_wheel")[:, F.WO_Q].sum()
         deficit = loads["axle_load_n"] * model.M[2].shape[0] - q_sum
         for e in frame_el:
@@ -229,6 +237,18 @@ def _initial(model: Model, d: np.ndarray, s0: float, speed: float) -> None:
     model.settings["static"] = static_report(model, d)
 
 
+def _pure_deriv(model: Model, d: np.ndarray) -> None:
+    """One derivative of Data's state with every wheel searched (contact_stages "every"), so
+    that it depends on the state only, not on a search carried from an earlier call."""
+    scal, adr = model.M[0], model.adr
+    stages = scal[F.M_CONTACT_STAGES]
+    scal[F.M_CONTACT_STAGES] = 0.0
+    try:
+        deriv(model.M, d, int(adr[F.A_STATE]), int(adr[F.A_DERIV]), 0)
+    finally:
+        scal[F.M_CONTACT_STAGES] = stages
+
+
 def _seat_on_displaced_rails(model: Model, d: np.ndarray) -> None:
     """Height and roll of each wheelset pressed 0.1 mm into rails that the track displaces
     where it stands (alignment, gauge, level, cross-level): a 15 mm wider gauge changes
@@ -237,7 +257,7 @@ def _seat_on_displaced_rails(model: Model, d: np.ndarray) -> None:
     bodies, ws, adr = model.M[1], model.M[2], model.adr
     wr = model.vehicle.wheelrail
     x = model.state(d)
-    deriv(model.M, d, int(adr[F.A_STATE]), int(adr[F.A_DERIV]), 0)  # the track rows in kin
+    _pure_deriv(model, d)  # the track rows in kin
     for w in range(ws.shape[0]):
         b = int(ws[w, F.W_BODY])
         k = int(adr[F.A_KIN]) + b * F.N_KIN
@@ -334,8 +354,9 @@ def static_equilibrium(model: Model, d: np.ndarray, hold=()) -> np.ndarray:
     EquilibriumError (the state left as it was) if a residual force stays above EQ_TOL.
     """
     scal = model.M[0]
-    mode = scal[F.M_SPEED_MODE]
+    mode, stages = scal[F.M_SPEED_MODE], scal[F.M_CONTACT_STAGES]
     scal[F.M_SPEED_MODE] = 1.0  # V held at 0
+    scal[F.M_CONTACT_STAGES] = 0.0  # a pure function of the state: no carried search
     adr = model.adr
     xo, dxo = int(adr[F.A_STATE]), int(adr[F.A_DERIV])
     x = model.state(d)
@@ -352,7 +373,7 @@ def static_equilibrium(model: Model, d: np.ndarray, hold=()) -> np.ndarray:
     sol = least_squares(resid, x[idx].copy(), method="lm", xtol=1e-14, ftol=1e-14, gtol=1e-14,
                         max_nfev=4000)
     x[idx] = sol.x
-    scal[F.M_SPEED_MODE] = mode
+    scal[F.M_SPEED_MODE], scal[F.M_CONTACT_STAGES] = mode, stages
     worst = int(np.argmax(np.abs(sol.fun)))
     force = abs(sol.fun[worst]) * 1e4  # the residual back in N (N m for a rotation)
     if not force <= EQ_TOL:
@@ -386,8 +407,9 @@ def static_report(model: Model, d: np.ndarray) -> dict:
     scal = model.M[0]
     adr = model.adr
     speed = model.state(d)[1]
-    mode = scal[F.M_SPEED_MODE]
+    mode, stages = scal[F.M_SPEED_MODE], scal[F.M_CONTACT_STAGES]
     scal[F.M_SPEED_MODE] = 1.0
+    scal[F.M_CONTACT_STAGES] = 0.0  # the loads of this state, not of a carried search
     x = model.state(d)
     keep = x.copy()
     x[1] = 0.0
@@ -399,7 +421,7 @@ def static_report(model: Model, d: np.ndarray) -> dict:
     idx = _free_positions(model)
     res = np.abs(model.layout.view(d, "deriv")[idx + 6]).max()
     x[:] = keep
-    scal[F.M_SPEED_MODE] = mode
+    scal[F.M_SPEED_MODE], scal[F.M_CONTACT_STAGES] = mode, stages
     weight = vehicle_mass(model) * scal[F.M_GRAVITY]
     if model.vehicle.frame_loads:
         weight = model.vehicle.frame_loads["axle_load_n"] * ws.shape[0]

@@ -36,7 +36,7 @@ class Run:
 def from_files(vehicle_path, track_path, speed: float, dt: float = 5e-4, method: str = "rk4",
                contact: str = "table", law: str | None = None, mu: float | None = None,
                speed_mode: str = "state",
-               contact_stages: str = "every",
+               contact_stages: str = "moved",
                adhesion: dict | None = None,
                zones: list | None = None) -> tuple[Model, np.ndarray]:
     """Model and initial Data of a vehicle TOML on a track TOML (speed m/s).

@@ -122,3 +122,52 @@ def test_derailment_limits_are_flagged(wagon):
 def test_bad_build_options(wagon):
     with pytest.raises(ValueError, match="contact_stages"):
         build(wagon, _tangent(), 0.1, contact="online", contact_stages="sometimes")
+
+
+def _scratch(m, d, wheel, off, n=1):
+    adr = m.M[13]
+    o = int(adr[F.A_WORK]) + wheel * int(adr[F.A_WORK_LEN]) + off
+    return d[o:o + n]
+
+
+def test_moved_carries_while_still_and_searches_once_moved(wagon):
+    """contact_stages "moved": a wheel at rest carries its last search; one moved by more
+    than CARRY_Y searches again; keep() puts a kept carried search back, bit for bit."""
+    from simrt.core.dynamics import CARRY_Y, SCR_BASE, SCR_POSE0, SCR_SEARCHES, keep
+
+    m, d = build(wagon, _tangent(), 0.1, contact="table", speed=10.0, speed_mode="prescribed")
+    run_steps(m.M, d, 200)  # settled, centred: no lateral motion
+    n0 = _scratch(m, d, 0, SCR_SEARCHES)[0]
+    run_steps(m.M, d, 100)
+    assert _scratch(m, d, 0, SCR_SEARCHES)[0] - n0 < 40  # far below the 400 stages
+    x, bodies, ws = m.state(d), m.M[1], m.M[2]
+    st = int(bodies[int(ws[0, F.W_BODY]), F.B_STATE])
+    y0 = _scratch(m, d, 0, SCR_POSE0 + F.Q_Y)[0]
+    x[st + F.D_Y] += 3 * CARRY_Y
+    n1 = _scratch(m, d, 0, SCR_SEARCHES)[0]
+    keep(m.M, d, 0, 0)
+    before = _scratch(m, d, 0, SCR_BASE, SCR_SEARCHES + 1 - SCR_BASE).copy()
+    run_steps(m.M, d, 1)
+    assert _scratch(m, d, 0, SCR_SEARCHES)[0] > n1
+    assert abs(_scratch(m, d, 0, SCR_POSE0 + F.Q_Y)[0] - y0) > 2 * CARRY_Y
+    keep(m.M, d, 0, 1)
+    assert _scratch(m, d, 0, SCR_POSE0 + F.Q_Y)[0] == y0
+    assert np.array_equal(_scratch(m, d, 0, SCR_BASE, len(before)), before)
+
+
+def test_moved_follows_every_on_the_released_wagon(wagon):
+    """The carry lags a contact jump by at most CARRY_Y of lateral motion: the released
+    wagon's motion and forces stay on those of "every". Not single load samples: at the
+    contact jumps a 0.5 um change of the start alone moves the sampled peak load by 61 kN."""
+    runs = {}
+    for stages in ("every", "moved"):
+        m, d = build(wagon, _tangent(), 0.1, contact="table", speed=30.0,
+                     speed_mode="prescribed", contact_stages=stages)
+        disturb(m, d, 3e-3)
+        runs[stages] = sim.simulate(m, d, 2.0, record_dt=0.01)
+    e, mv = runs["every"], runs["moved"]
+    assert np.abs(mv.ws_y - e.ws_y).max() < 0.05e-3  # 12 um here (a 1 um change: 6 um)
+    assert np.abs(np.abs(mv.y).max(axis=0) - np.abs(e.y).max(axis=0)).max() < 1e3
+    # sampled loads: 0.5 % here; the 0.5 um change moves their means by 0.3 %
+    assert np.allclose(mv.q.mean(axis=0), e.q.mean(axis=0), rtol=0.01)
+    assert np.abs(mv.y.mean(axis=0) - e.y.mean(axis=0)).max() < 50.0  # N: 8 here

@@ -36,14 +36,26 @@ from simrt.core.rigid import cross, mtv, mv, rot
 from simrt.core.track import at as track_at
 
 # per-wheel scratch ahead of the search's work array: pose, v_o, w, loads, status, the
-# pose of the step's first stage, and the patches of the current stage
+# pose of the last search, the patches and forces of the current stage, and (contact_stages
+# "moved") the last search's patches, their count and 1 + the pair they were found on
 SCR_LOADS = F.N_POSE + 6  # 6 loads on the wheelset centre, then the track-mass reaction
 SCR_STATUS = F.N_POSE + 12
 SCR_POSE0 = F.N_POSE + 13
 SCR_PATCH = SCR_POSE0 + F.N_POSE
 SCR_FORCE = SCR_PATCH + F.MAX_PATCHES * F.N_PATCH
-WHEEL_SCRATCH = SCR_FORCE + F.MAX_PATCHES * F.N_FORCE
+SCR_BASE = SCR_FORCE + F.MAX_PATCHES * F.N_FORCE
+SCR_BASE_N = SCR_BASE + F.MAX_PATCHES * F.N_PATCH
+SCR_BASE_PAIR = SCR_BASE_N + 1
+SCR_SEARCHES = SCR_BASE_PAIR + 1  # searches so far in "moved" (a counter for the bench)
+SCR_KEEP = SCR_SEARCHES + 1  # room for a copy of pose0 and the carried search (keep())
+WHEEL_SCRATCH = SCR_KEEP + F.N_POSE + 3 + F.MAX_PATCHES * F.N_PATCH
 GAP_MARGIN = 0.2e-3  # m: minima this close to contact are kept for the step's later stages
+# contact_stages "moved": the last search's patches are carried (first order, exact slopes)
+# while the wheel stays this close to where they were found, laterally and in roll (the
+# carry's own variables; height is carried exactly) and in yaw (not carried)
+CARRY_Y = 0.5e-6  # m
+CARRY_ROLL = 1e-6  # rad: CARRY_Y over the wheel radius
+CARRY_YAW = 2e-5  # rad
 
 
 @njit(cache=True)
@@ -230,6 +242,37 @@ def _taylor(base, now, n, pose0, pose, prominence):
 
 
 @njit(cache=True)
+def keep(M, d, wheel, what):
+    """Wheel's carried search (pose0, count, pair, searches and the patches in use) copied
+    aside (what 0), back (1), or the copy cleared to zeros (2).
+
+    The runtime keeps the carried searches of a worker's wheels before each stage it hands
+    out: a worker evicted halfway through a stage may have written part of a search, and the
+    inline redo, from the kept copy, then takes the same decisions and gives the same bits.
+    The copy is cleared once the stage is done, so Data holds the inline run's bits.
+    """
+    adr = M[13]
+    wl = int(adr[F.A_WORK]) + wheel * int(adr[F.A_WORK_LEN])
+    ko = wl + SCR_KEEP
+    src = wl + SCR_BASE_N
+    n = int(d[src] if what == 0 else d[ko + F.N_POSE])  # the count of what is kept
+    m = F.N_POSE + 3 + max(0, min(n, F.MAX_PATCHES)) * F.N_PATCH
+    for k in range(m):
+        if k < F.N_POSE:
+            live = wl + SCR_POSE0 + k
+        elif k < F.N_POSE + 3:
+            live = src + k - F.N_POSE
+        else:
+            live = wl + SCR_BASE + k - F.N_POSE - 3
+        if what == 0:
+            d[ko + k] = d[live]
+        elif what == 1:
+            d[live] = d[ko + k]
+        else:
+            d[ko + k] = 0.0
+
+
+@njit(cache=True)
 def wheel(M, d, xo, dxo, wheel, stage):
     """Contact of one wheel (index 2 w + (0 left, 1 right)) for an integrator stage.
 
@@ -246,6 +289,21 @@ def wheel(M, d, xo, dxo, wheel, stage):
 
 
 @njit(cache=True, inline="always")
+def _find(scal, pg, pw, pr, tables, tcount, tcell, tgrid, pair, pose, work, out):
+    """Patches of a wheel pose on its pair by the table or the online search into out;
+    their count. Minima within GAP_MARGIN of contact are kept (for carrying)."""
+    if scal[F.M_CONTACT_MODE] == 1.0:
+        return TB.contact(tables[pair], tcount[pair], tcell[pair], tgrid,
+                          pg[F.PR_B] - pg[F.PR_Y_RAIL0], pg[F.PR_Z_REF], pg[F.PR_W_Y0],
+                          pg[F.PR_W_DY], pw[pair], pg[F.PR_R0], pg[F.PR_R_Y0], pg[F.PR_R_DY],
+                          pr[pair], pose, scal[F.M_PROMINENCE], GAP_MARGIN,
+                          scal[F.M_TABLE_NEAREST] == 1.0, work, out)
+    return G.search(pg[F.PR_W_Y0], pg[F.PR_W_DY], pw[pair], pg[F.PR_R0], pg[F.PR_R_Y0],
+                    pg[F.PR_R_DY], pr[pair], pose, GAP_MARGIN, scal[F.M_PROMINENCE], False,
+                    work, out)
+
+
+@njit(cache=True, inline="always")
 def _wheel(scal, bodies, ws, pairs, pw, pr, law, ftab, tables, tcount, tcell, tgrid, adr, d, xo,
            dxo, w, side, stage):
     """Contact of one wheel: pose over its displaced rail, patches, forces, loads, outputs.
@@ -253,10 +311,13 @@ def _wheel(scal, bodies, ws, pairs, pw, pr, law, ftab, tables, tcount, tcell, tg
     Stage 0 writes the patches, forces and outputs to the Data blocks; later stages work in
     the wheel's scratch. With contact_stages 1 only stage 0 searches (or looks up), keeping
     minima within GAP_MARGIN of contact, and later stages carry those patches to their pose
-    (``_taylor``); with 0 (the default) every stage searches.
+    (``_taylor``); with 0 every stage searches; with 2 (the model builder's default) any
+    stage searches once the pose is more than CARRY_Y, CARRY_ROLL or CARRY_YAW from the
+    last search's (kept in the scratch with its pose), and every stage carries that search.
     """
     write = stage == 0
-    full = write or scal[F.M_CONTACT_STAGES] == 0.0
+    stages = scal[F.M_CONTACT_STAGES]
+    full = write or stages == 0.0
     b = int(ws[w, F.W_BODY])
     kin = int(adr[F.A_KIN]) + b * F.N_KIN
     st = xo + int(bodies[b, F.B_STATE])
@@ -284,7 +345,7 @@ def _wheel(scal, bodies, ws, pairs, pw, pr, law, ftab, tables, tcount, tcell, tg
         forces = d[fo:fo + F.MAX_PATCHES * F.N_FORCE].reshape((F.MAX_PATCHES, F.N_FORCE))
     else:
         patches = d[wl + SCR_PATCH:wl + SCR_FORCE].reshape((F.MAX_PATCHES, F.N_PATCH))
-        forces = d[wl + SCR_FORCE:wl + WHEEL_SCRATCH].reshape((F.MAX_PATCHES, F.N_FORCE))
+        forces = d[wl + SCR_FORCE:wl + SCR_BASE].reshape((F.MAX_PATCHES, F.N_FORCE))
     pose = d[wl:wl + F.N_POSE]
     v_o = d[wl + F.N_POSE:wl + F.N_POSE + 3]
     w_l = d[wl + F.N_POSE + 3:wl + F.N_POSE + 6]
@@ -296,17 +357,23 @@ def _wheel(scal, bodies, ws, pairs, pw, pr, law, ftab, tables, tcount, tcell, tg
     pose[F.Q_Y] -= side * dy_rail
     pose[F.Q_Z] -= dz_rail
     pose[F.Q_YAW] -= dpsi_rail
-    if full:
-        if scal[F.M_CONTACT_MODE] == 1.0:
-            n = TB.contact(tables[pair], tcount[pair], tcell[pair], tgrid,
-                           pg[F.PR_B] - pg[F.PR_Y_RAIL0], pg[F.PR_Z_REF], pg[F.PR_W_Y0],
-                           pg[F.PR_W_DY], pw[pair], pg[F.PR_R0], pg[F.PR_R_Y0], pg[F.PR_R_DY],
-                           pr[pair], pose, scal[F.M_PROMINENCE], GAP_MARGIN,
-                           scal[F.M_TABLE_NEAREST] == 1.0, work, patches)
-        else:
-            n = G.search(pg[F.PR_W_Y0], pg[F.PR_W_DY], pw[pair], pg[F.PR_R0], pg[F.PR_R_Y0],
-                         pg[F.PR_R_DY], pr[pair], pose, GAP_MARGIN, scal[F.M_PROMINENCE], False,
-                         work, patches)
+    if stages == 2.0:  # "moved": search only once the wheel has left the last search's pose
+        base = d[wl + SCR_BASE:wl + SCR_BASE_N].reshape((F.MAX_PATCHES, F.N_PATCH))
+        if (d[wl + SCR_BASE_PAIR] != pair + 1 or abs(pose[F.Q_Y] - pose0[F.Q_Y]) > CARRY_Y
+                or abs(pose[F.Q_ROLL] - pose0[F.Q_ROLL]) > CARRY_ROLL
+                or abs(pose[F.Q_YAW] - pose0[F.Q_YAW]) > CARRY_YAW):
+            d[wl + SCR_BASE_N] = _find(scal, pg, pw, pr, tables, tcount, tcell, tgrid, pair,
+                                       pose, work, base)
+            d[wl + SCR_BASE_PAIR] = pair + 1
+            d[wl + SCR_SEARCHES] += 1.0
+            for k in range(F.N_POSE):
+                pose0[k] = pose[k]
+        n = int(d[wl + SCR_BASE_N])
+        _taylor(base, patches, n, pose0, pose, scal[F.M_PROMINENCE])
+        if write:
+            d[int(adr[F.A_NPATCH]) + wheel] = n
+    elif full:
+        n = _find(scal, pg, pw, pr, tables, tcount, tcell, tgrid, pair, pose, work, patches)
         if write:
             d[int(adr[F.A_NPATCH]) + wheel] = n
             for k in range(F.N_POSE):

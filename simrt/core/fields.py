@@ -185,7 +185,9 @@ SCALAR_FIELDS = (
     ("n_kinds", "-", "wheel-profile kinds: pair = rail section x n_kinds + kind"),
     ("dt", "s", "time step"),
     ("contact_stages", "-", "0: contact search or lookup at every integrator stage; 1: at the "
-                            "step's first stage, carried to the later stages to first order"),
+                            "step's first stage, carried to the later stages to first order; "
+                            "2: once the wheel has moved from the last search's pose, carried "
+                            "until then"),
 )
 N_SCALAR = len(SCALAR_FIELDS)
 

@@ -10,15 +10,17 @@ arithmetic is the inline step's, in the same order, so every layout gives the sa
 A worker that has not answered within ``timeout_ns`` of the wait's start is evicted: it is
 killed (SIGKILL) and given KILL_GRACE_NS to be gone, so a stalled but living worker can
 never write into the shared Data again; its wheels are then computed inline from then on
-(degraded, the same bits) and its bit is set in the lost mask. The policy ``respawn`` starts
-a replacement (``workers.Pool``); each stage names the workers it is for (``X_BUSY``), so the
-replacement computes nothing until its wheels are handed back between chunks.
+(degraded, the same bits: with contact_stages "moved" from the carried searches as they were
+before the stage, ``dynamics.keep``) and its bit is set in the lost mask. The
+policy ``respawn`` starts a replacement (``workers.Pool``); each stage names the workers it
+is for (``X_BUSY``), so the replacement computes nothing until its wheels are handed back
+between chunks.
 """
 
 from numba import njit
 
 from simrt.core import fields as F
-from simrt.core.dynamics import begin, finish, wheel
+from simrt.core.dynamics import begin, finish, keep, wheel
 from simrt.core.integrate import DOPRI5, RK4, combine, stage_state
 from simrt.core.step import after, before
 from simrt.core.unmanaged import model, unmanaged
@@ -75,7 +77,12 @@ def stage(M, d, ctl, owner, xo, dxo, stg, spin, timeout_ns):
     for k in range(owner.shape[0]):
         if owner[k] >= 0:
             busy |= 1 << owner[k]
+    moved = M[0][F.M_CONTACT_STAGES] == 2.0
     if busy:
+        if moved:  # the carried searches as the stage finds them, for a redo after a loss
+            for k in range(owner.shape[0]):
+                if owner[k] >= 0:
+                    keep(M, d, k, 0)
         ctl[F.X_XO] = xo
         ctl[F.X_DXO] = dxo
         ctl[F.X_STAGE] = stg
@@ -100,7 +107,13 @@ def stage(M, d, ctl, owner, xo, dxo, stg, spin, timeout_ns):
                 for k in range(owner.shape[0]):
                     if owner[k] == j:
                         owner[k] = -1
+                        if moved:  # it may have died halfway through a search
+                            keep(M, d, k, 1)
                         wheel(M, d, xo, dxo, k, stg)
+    if busy and moved:
+        for k in range(owner.shape[0]):  # clear the copies of the wheels handed out
+            if owner[k] >= 0 or lost:
+                keep(M, d, k, 2)
     return finish(M, d, xo, dxo, stg), lost
 
 

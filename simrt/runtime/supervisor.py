@@ -46,7 +46,7 @@ class RunCfg(_Strict):
     law: str | None = None
     mu: Annotated[float, Field(gt=0, le=1)] | None = None
     speed_mode: Literal["state", "prescribed"] = "state"
-    contact_stages: Literal["every", "first"] = "every"
+    contact_stages: Literal["every", "first", "moved"] = "moved"
     disturb_mm: float | None = None
     brake_bar: Annotated[float, Field(ge=0, le=10)] | None = None
     traction_demand_nm: Annotated[float, Field(ge=-20000, le=20000)] | None = None
