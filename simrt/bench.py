@@ -294,6 +294,7 @@ def _table_calls(m, d, steps: int) -> tuple[float, float]:
 def step(quick: bool = False) -> dict:
     """us per step of the Manchester wagon (8 wheels, RK4, dt 5e-4 s, 30 m/s after a 3 mm
     release) in table and online mode, its real-time factor, and the solve_ivp ratio."""
+    from simrt.core.dynamics import SCR_SEARCHES
     from simrt.core.step import run as run_steps
 
     n = 2000 if quick else 10_000
@@ -314,13 +315,10 @@ def step(quick: bool = False) -> dict:
             out[f"{key}_us_per_step"] = round(us, 2)
             out[f"{key}_realtime_factor"] = round(5e-4 / (us * 1e-6), 2)
             if stages == "moved":  # the share of wheel calls (4 per step) that searched
-                from simrt.core.dynamics import SCR_SEARCHES
-
                 adr, nw = m.M[13], 2 * m.M[2].shape[0]
-                o = int(adr[F.A_WORK]) + SCR_SEARCHES
-                before = sum(start[o + k * int(adr[F.A_WORK_LEN])] for k in range(nw))
-                after = sum(d[o + k * int(adr[F.A_WORK_LEN])] for k in range(nw))
-                out[f"{key}_search_share"] = round((after - before) / (4 * n * nw), 4)
+                at = int(adr[F.A_WORK]) + SCR_SEARCHES + int(adr[F.A_WORK_LEN]) * np.arange(nw)
+                share = (d[at] - start[at]).sum() / (4 * n * nw)
+                out[f"{key}_search_share"] = round(float(share), 4)
             if key == "table_every":
                 d[:] = start
                 searched, local = _table_calls(m, d, n // 5)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -237,16 +238,26 @@ def _initial(model: Model, d: np.ndarray, s0: float, speed: float) -> None:
     model.settings["static"] = static_report(model, d)
 
 
-def _pure_deriv(model: Model, d: np.ndarray) -> None:
-    """One derivative of Data's state with every wheel searched (contact_stages "every"), so
-    that it depends on the state only, not on a search carried from an earlier call."""
-    scal, adr = model.M[0], model.adr
-    stages = scal[F.M_CONTACT_STAGES]
+@contextmanager
+def _pure(model: Model, standstill: bool = False):
+    """Derivatives within depend on the state only: every wheel searched (contact_stages
+    "every", no search carried from an earlier call), and with standstill V held at 0."""
+    scal = model.M[0]
+    kept = scal[F.M_SPEED_MODE], scal[F.M_CONTACT_STAGES]
     scal[F.M_CONTACT_STAGES] = 0.0
+    if standstill:
+        scal[F.M_SPEED_MODE] = 1.0
     try:
-        deriv(model.M, d, int(adr[F.A_STATE]), int(adr[F.A_DERIV]), 0)
+        yield
     finally:
-        scal[F.M_CONTACT_STAGES] = stages
+        scal[F.M_SPEED_MODE], scal[F.M_CONTACT_STAGES] = kept
+
+
+def _pure_deriv(model: Model, d: np.ndarray) -> None:
+    """One derivative of Data's state that depends on the state only (``_pure``)."""
+    adr = model.adr
+    with _pure(model):
+        deriv(model.M, d, int(adr[F.A_STATE]), int(adr[F.A_DERIV]), 0)
 
 
 def _seat_on_displaced_rails(model: Model, d: np.ndarray) -> None:
@@ -353,10 +364,6 @@ def static_equilibrium(model: Model, d: np.ndarray, hold=()) -> np.ndarray:
     hold: state indices kept where they are (e.g. an imposed lateral displacement). Raises
     EquilibriumError (the state left as it was) if a residual force stays above EQ_TOL.
     """
-    scal = model.M[0]
-    mode, stages = scal[F.M_SPEED_MODE], scal[F.M_CONTACT_STAGES]
-    scal[F.M_SPEED_MODE] = 1.0  # V held at 0
-    scal[F.M_CONTACT_STAGES] = 0.0  # a pure function of the state: no carried search
     adr = model.adr
     xo, dxo = int(adr[F.A_STATE]), int(adr[F.A_DERIV])
     x = model.state(d)
@@ -370,10 +377,10 @@ def static_equilibrium(model: Model, d: np.ndarray, hold=()) -> np.ndarray:
         deriv(model.M, d, xo, dxo, 0)
         return d[dxo + idx + 6] * scale / 1e4
 
-    sol = least_squares(resid, x[idx].copy(), method="lm", xtol=1e-14, ftol=1e-14, gtol=1e-14,
-                        max_nfev=4000)
+    with _pure(model, standstill=True):
+        sol = least_squares(resid, x[idx].copy(), method="lm", xtol=1e-14, ftol=1e-14,
+                            gtol=1e-14, max_nfev=4000)
     x[idx] = sol.x
-    scal[F.M_SPEED_MODE], scal[F.M_CONTACT_STAGES] = mode, stages
     worst = int(np.argmax(np.abs(sol.fun)))
     force = abs(sol.fun[worst]) * 1e4  # the residual back in N (N m for a rotation)
     if not force <= EQ_TOL:
@@ -406,25 +413,20 @@ def static_report(model: Model, d: np.ndarray) -> dict:
     """Wheel loads and residual accelerations of the initial (static) state."""
     scal = model.M[0]
     adr = model.adr
-    speed = model.state(d)[1]
-    mode, stages = scal[F.M_SPEED_MODE], scal[F.M_CONTACT_STAGES]
-    scal[F.M_SPEED_MODE] = 1.0
-    scal[F.M_CONTACT_STAGES] = 0.0  # the loads of this state, not of a carried search
     x = model.state(d)
     keep = x.copy()
     x[1] = 0.0
     ws, bodies = model.M[2], model.M[1]
     for w in range(ws.shape[0]):
         x[int(bodies[int(ws[w, F.W_BODY]), F.B_STATE]) + 6 + F.D_PITCH] = 0.0
-    deriv(model.M, d, int(adr[F.A_STATE]), int(adr[F.A_DERIV]), 0)
+    with _pure(model, standstill=True):
+        deriv(model.M, d, int(adr[F.A_STATE]), int(adr[F.A_DERIV]), 0)
     q = model.layout.view(d, "out_wheel")[:, F.WO_Q].copy()
     idx = _free_positions(model)
     res = np.abs(model.layout.view(d, "deriv")[idx + 6]).max()
     x[:] = keep
-    scal[F.M_SPEED_MODE], scal[F.M_CONTACT_STAGES] = mode, stages
     weight = vehicle_mass(model) * scal[F.M_GRAVITY]
     if model.vehicle.frame_loads:
         weight = model.vehicle.frame_loads["axle_load_n"] * ws.shape[0]
-    del speed
     return {"wheel_loads_N": q.tolist(), "sum_N": float(q.sum()), "weight_N": weight,
             "max_residual_accel": float(res)}

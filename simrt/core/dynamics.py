@@ -254,22 +254,18 @@ def keep(M, d, wheel, what):
     adr = M[13]
     wl = int(adr[F.A_WORK]) + wheel * int(adr[F.A_WORK_LEN])
     ko = wl + SCR_KEEP
-    src = wl + SCR_BASE_N
-    n = int(d[src] if what == 0 else d[ko + F.N_POSE])  # the count of what is kept
-    m = F.N_POSE + 3 + max(0, min(n, F.MAX_PATCHES)) * F.N_PATCH
-    for k in range(m):
-        if k < F.N_POSE:
-            live = wl + SCR_POSE0 + k
-        elif k < F.N_POSE + 3:
-            live = src + k - F.N_POSE
-        else:
-            live = wl + SCR_BASE + k - F.N_POSE - 3
-        if what == 0:
-            d[ko + k] = d[live]
-        elif what == 1:
-            d[live] = d[ko + k]
-        else:
-            d[ko + k] = 0.0
+    n = int(d[wl + SCR_BASE_N] if what == 0 else d[ko + F.N_POSE])  # the count of what is kept
+    rows = max(0, min(n, F.MAX_PATCHES)) * F.N_PATCH
+    # (live offset, offset in the copy, length): pose0; count, pair, searches; the patches
+    for live, at, length in ((SCR_POSE0, 0, F.N_POSE), (SCR_BASE_N, F.N_POSE, 3),
+                             (SCR_BASE, F.N_POSE + 3, rows)):
+        for k in range(length):
+            if what == 0:
+                d[ko + at + k] = d[wl + live + k]
+            elif what == 1:
+                d[wl + live + k] = d[ko + at + k]
+            else:
+                d[ko + at + k] = 0.0
 
 
 @njit(cache=True)

@@ -77,12 +77,13 @@ def stage(M, d, ctl, owner, xo, dxo, stg, spin, timeout_ns):
     for k in range(owner.shape[0]):
         if owner[k] >= 0:
             busy |= 1 << owner[k]
-    moved = M[0][F.M_CONTACT_STAGES] == 2.0
+    kept = 0  # wheels whose carried search ("moved") is kept for a redo after a loss
+    if busy and M[0][F.M_CONTACT_STAGES] == 2.0:
+        for k in range(owner.shape[0]):
+            if owner[k] >= 0:
+                keep(M, d, k, 0)
+                kept |= 1 << k
     if busy:
-        if moved:  # the carried searches as the stage finds them, for a redo after a loss
-            for k in range(owner.shape[0]):
-                if owner[k] >= 0:
-                    keep(M, d, k, 0)
         ctl[F.X_XO] = xo
         ctl[F.X_DXO] = dxo
         ctl[F.X_STAGE] = stg
@@ -107,13 +108,12 @@ def stage(M, d, ctl, owner, xo, dxo, stg, spin, timeout_ns):
                 for k in range(owner.shape[0]):
                     if owner[k] == j:
                         owner[k] = -1
-                        if moved:  # it may have died halfway through a search
+                        if kept & (1 << k):  # it may have died halfway through a search
                             keep(M, d, k, 1)
                         wheel(M, d, xo, dxo, k, stg)
-    if busy and moved:
-        for k in range(owner.shape[0]):  # clear the copies of the wheels handed out
-            if owner[k] >= 0 or lost:
-                keep(M, d, k, 2)
+    for k in range(owner.shape[0]):  # the copies cleared: Data holds the inline bits
+        if kept & (1 << k):
+            keep(M, d, k, 2)
     return finish(M, d, xo, dxo, stg), lost
 
 

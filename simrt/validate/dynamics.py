@@ -19,6 +19,7 @@ from simrt.validate import Check, check
 VEH = ROOT / "config" / "vehicles"
 TRK = ROOT / "tracks"
 MANCHESTER = VEH / "manchester_vehicle1.toml"
+UIC60 = ROOT / "profiles" / "MBench_UIC60_v3.prr"  # the benchmark's rail, canted 1:40
 # seed 000 (Meli et al.), Table 1: hunting frequency (Hz) by speed (m/s), ADAMS / Simulink
 SEED000_FREQ = {25: (1.7, 1.6), 40: (2.5, 2.6), 55: (3.3, 3.5), 70: (4.6, 4.4)}
 SEED000_VCRIT = (71.0, 73.0)  # Simulink, ADAMS (m/s)
@@ -108,11 +109,11 @@ def _crossings(s, y):
 
 @check("dynamics.klingel")
 def klingel() -> Check:
-    from simrt.profiles import load_profile, raw_from_points
+    from simrt.profiles import load_profile
     from simrt.vehicles import load_vehicle
-    from simrt.wheelrail import RIGHT, WheelRail
+    from simrt.wheelrail import RIGHT
 
-    rail = load_profile(ROOT / "profiles" / "MBench_UIC60_v3.prr")
+    rail = load_profile(UIC60)
     speed = 5.0
     figs, ok = {}, True
     _, ax, save = _plot("dynamics_klingel")
@@ -120,9 +121,7 @@ def klingel() -> Check:
         veh = load_vehicle(VEH / "single_wheelset.toml")
         veh.susp[:, F.S_KX] = 0.0  # a free wheelset: no suspension in the plane
         veh.susp[:, F.S_KY] = 0.0
-        y = np.linspace(-70, 60, 1301)
-        veh.wheelrail = WheelRail(raw_from_points(y, -gamma * y, "wheel"), rail, 0.46,
-                                  inclination=0.0)
+        veh.wheelrail = _cone(rail, gamma, inclination=0.0)
         m, d = _build(veh, contact="online", speed=speed, speed_mode="prescribed",
                       law=_law(veh, law="kalker-she", mu0=0.4))
         from simrt.model import disturb
@@ -270,27 +269,32 @@ def _gravity_stiffness(cf, amp_mm, wheel_load_n):
     return abs(hi - lo) / (2 * amp_mm * 1e-3)
 
 
-def _cone_pair(wr, slope):
-    """The pair wr with both wheels replaced by a cone of the given slope (tan), same rail,
-    gauge and wheelset (a cone has no contact-angle difference: no gravitational stiffness)."""
-    from simrt.profiles import load_profile, raw_from_points
+def _cone(rail, slope, r0=0.46, **placement):
+    """A wheel/rail pair of conical wheels of the given slope (tan) on the raw rail profile,
+    placed as WheelRail's keywords say (a cone has no contact-angle difference between its
+    wheels: no gravitational stiffness)."""
+    from simrt.profiles import raw_from_points
     from simrt.wheelrail import WheelRail
 
     y = np.linspace(-70.0, 60.0, 1301)
-    rail = load_profile(ROOT / "profiles" / "MBench_UIC60_v3.prr")
-    return WheelRail(raw_from_points(y, -slope * y, "wheel"), rail, wr.left.r0, gauge=wr.gauge,
-                     inclination=wr.inclination, flange_back_distance=wr.flange_back_distance,
-                     prominence=wr.prominence)
+    return WheelRail(raw_from_points(y, -slope * y, "wheel"), rail, r0, **placement)
 
 
-def _equivalent_cone(wr, gamma_e, amp_mm):
-    """Cone slope whose EN 15302 equivalent conicity at amp_mm (on wr's rail) is gamma_e."""
+def _cone_like(wr, rail, slope):
+    """_cone with wr's radius, gauge, inclination, flange-back distance and prominence."""
+    return _cone(rail, slope, wr.left.r0, gauge=wr.gauge, inclination=wr.inclination,
+                 flange_back_distance=wr.flange_back_distance, prominence=wr.prominence)
+
+
+def _equivalent_cone(wr, rail, gamma_e, amp_mm):
+    """Cone slope whose EN 15302 equivalent conicity at amp_mm, placed as wr on the raw rail
+    profile, is gamma_e."""
     from scipy.optimize import brentq
 
     from simrt.conicity import contact_functions, equivalent_conicity
 
     def err(slope):
-        cf = contact_functions(_cone_pair(wr, slope), 2 * amp_mm, 0.1)
+        cf = contact_functions(_cone_like(wr, rail, slope), 2 * amp_mm, 0.1)
         return equivalent_conicity(cf.y_mm, cf.delta_r_mm, amp_mm) - gamma_e
     return brentq(err, 0.02, 0.6, xtol=1e-5)
 
@@ -299,6 +303,7 @@ def _equivalent_cone(wr, gamma_e, amp_mm):
 def manchester_hunting_frequency() -> Check:
     from simrt.config import load_wheelrail
     from simrt.conicity import contact_functions, equivalent_conicity
+    from simrt.profiles import load_profile
     from simrt.vehicles import load_vehicle
 
     wr, _ = load_wheelrail(ROOT / "config" / "wheelrail" / "mbench_s1002_uic60.toml")
@@ -338,9 +343,10 @@ def manchester_hunting_frequency() -> Check:
         figs[f"{v}_m_s"] = row
     # diagnostic, not the criterion: the same wagon on the quasi-linear equivalent of its
     # pair, a cone with the pair's equivalent conicity at the release amplitude
-    slope = _equivalent_cone(wr, g3, RELEASES_MM[0])
+    rail = load_profile(UIC60)  # the pair's rail file (already canted, as in its config)
+    slope = _equivalent_cone(wr, rail, g3, RELEASES_MM[0])
     veh_c = load_vehicle(MANCHESTER)
-    veh_c.wheelrail = _cone_pair(wr, slope)
+    veh_c.wheelrail = _cone_like(wr, rail, slope)
     cone = {"cone_tan": round(slope, 4), "tan_gamma_e": round(g3, 3)}
     for v, ref in SEED000_FREQ.items():
         m, d0 = _build(veh_c, contact="online", speed=float(v), speed_mode="prescribed")
