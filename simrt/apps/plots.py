@@ -166,3 +166,35 @@ def run_plot(path, model, r, title: str = ""):
     if title:
         fig.suptitle(title)
     return _save(fig, path)
+
+
+def contact_patch_plot(path, rep: dict) -> None:
+    """Patch shape (strips as segments along x), pressure, and the slip area (CONTACT's
+    character picture as a figure) from ``contact_patch.patch_report``."""
+    fig, (ax, axp) = plt.subplots(2, 1, figsize=(8, 7), sharex=True,
+                                  gridspec_kw={"height_ratios": [2, 1]})
+    strips = [s for s in rep.get("strips", []) if s["half"] > 0]
+    if strips:
+        pmax = max(s["p0"] for s in strips)
+        cmap = plt.get_cmap("viridis")
+        for s in strips:
+            y = s["y"] * 1e3
+            x0, h = s["x"] * 1e3, s["half"] * 1e3
+            lead = h * (1 - 2 * s["slip"])  # FASTSIM: adhesion at the leading edge
+            ax.plot([y, y], [x0 - h, x0 + h], color=cmap(s["p0"] / pmax), lw=3)
+            ax.plot([y, y], [x0 - h, x0 + lead], color="red", lw=1)
+        axp.plot([s["y"] * 1e3 for s in strips], [s["p0"] * 1e-6 for s in strips], "o-", ms=2)
+        sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(0, pmax * 1e-6))
+        fig.colorbar(sm, ax=ax, label="strip peak pressure (MPa)")
+    else:  # Hertz: the ellipses
+        t = np.linspace(0, 2 * np.pi, 100)
+        for q in rep["patches"]:
+            ax.plot(q["y_rail_mm"] + q["b_mm"] * np.cos(t), q["a_mm"] * np.sin(t))
+            axp.plot([q["y_rail_mm"]], [q["pmax_MPa"]], "o")
+    ax.set(ylabel="x (mm, rolling direction)",
+           title=f"{rep['side']} wheel, y {rep['y_mm']:g} mm, yaw {rep['yaw_mrad']:g} mrad, "
+                 f"{rep['fz_N']:.0f} N, {rep['contact_model']} (red: slip)")
+    axp.set(xlabel="lateral position on the rail profile (mm)", ylabel="p0 (MPa)")
+    for a in (ax, axp):
+        a.grid(True)
+    _save(fig, path)

@@ -40,24 +40,15 @@ def patch(patch_row, pose, v_o, w, v_roll, prm, table, energy, degraded_zone, ou
         out[F.C_STATUS] = NAN_INPUT if not math.isfinite(pen) else 0.0
         return int(out[F.C_STATUS])
     ang = patch_row[F.P_ANGLE]
-    # the wheel's (undeformed) surface point relative to its origin, and its velocity
-    rx = patch_row[F.P_X]
-    ry = patch_row[F.P_Y_RAIL] - pose[F.Q_Y]
-    rz = patch_row[F.P_Z_WHEEL] - pose[F.Q_Z]
-    vx = v_o[0] + w[1] * rz - w[2] * ry
-    vy = v_o[1] + w[2] * rx - w[0] * rz
-    vz = v_o[2] + w[0] * ry - w[1] * rx
-    xi, eta, phi = creepages(vx, vy, vz, w[0], w[1], w[2], ang, v_roll, prm[F.L_V_REG])
-    # normal: approach rate is the velocity of the wheel point into the rail (-v . n)
-    pen_rate = -(-vy * math.sin(ang) + vz * math.cos(ang))
+    xi, eta, phi, pen_rate, slip_x, slip_y = at_point(
+        patch_row[F.P_X], patch_row[F.P_Y_RAIL] - pose[F.Q_Y],
+        patch_row[F.P_Z_WHEEL] - pose[F.Q_Z], ang, v_o, w, v_roll, prm[F.L_V_REG])
     # Hertz from the patch's unit-load ellipse: N = E* (pen / d1)^1.5, a = a1 (N / E*)^(1/3)
     e_star = prm[F.L_E_STAR]
     d1 = patch_row[F.P_HZ_D]
     n = normal_force(e_star / (d1 * math.sqrt(d1)), pen, pen_rate, prm[F.L_DAMPING])
     s13 = np.cbrt(n / e_star)
     a, b = patch_row[F.P_HZ_A] * s13, patch_row[F.P_HZ_B] * s13
-    slip_x = vx
-    slip_y = vy * math.cos(ang) + vz * math.sin(ang)
     slip = math.sqrt(slip_x * slip_x + slip_y * slip_y)  # (libm hypot: 4x the time)
     mu = friction(slip, prm, table, energy, degraded_zone)
     status = 0
@@ -67,6 +58,30 @@ def patch(patch_row, pose, v_o, w, v_roll, prm, table, energy, degraded_zone, ou
             int(prm[F.L_LAW]), a, b, xi, eta, phi, n, mu, prm[F.L_G_MOD], prm[F.L_NU],
             int(prm[F.L_FASTSIM_NX]), int(prm[F.L_FASTSIM_NY]), prm[F.L_POLACH_KA],
             prm[F.L_POLACH_KS])
+    write(out, ang, w, n, fx, fy, mz, xi, eta, phi, a, b,
+          3.0 * n / (2.0 * math.pi * a * b) if n > 0.0 else 0.0, mu, slip, slip_x, slip_y,
+          status)
+    return status
+
+
+@njit(cache=True, inline="always")
+def at_point(rx, ry, rz, ang, v_o, w, v_roll, v_reg):
+    """Kinematics at the wheel's (undeformed) surface point r (m, relative to its origin)
+    with contact angle ang: (xi, eta, phi, approach rate (m/s), slip velocity along x and
+    across in the contact plane (m/s))."""
+    vx = v_o[0] + w[1] * rz - w[2] * ry
+    vy = v_o[1] + w[2] * rx - w[0] * rz
+    vz = v_o[2] + w[0] * ry - w[1] * rx
+    xi, eta, phi = creepages(vx, vy, vz, w[0], w[1], w[2], ang, v_roll, v_reg)
+    # normal: approach rate is the velocity of the wheel point into the rail (-v . n)
+    pen_rate = -(-vy * math.sin(ang) + vz * math.cos(ang))
+    return xi, eta, phi, pen_rate, vx, vy * math.cos(ang) + vz * math.sin(ang)
+
+
+@njit(cache=True, inline="always")
+def write(out, ang, w, n, fx, fy, mz, xi, eta, phi, a, b, pmax, mu, slip, slip_x, slip_y,
+          status):
+    """A patch's FORCE_FIELDS row, its frictional power and T-gamma from the values."""
     spin_w = -w[1] * math.sin(ang) + w[2] * math.cos(ang)
     out[F.C_FN] = n
     out[F.C_FX] = fx
@@ -77,13 +92,12 @@ def patch(patch_row, pose, v_o, w, v_roll, prm, table, energy, degraded_zone, ou
     out[F.C_PHI] = phi
     out[F.C_A] = a
     out[F.C_B] = b
-    out[F.C_PMAX] = 3.0 * n / (2.0 * math.pi * a * b) if n > 0.0 else 0.0
+    out[F.C_PMAX] = pmax
     out[F.C_MU] = mu
     out[F.C_SLIP] = slip
     out[F.C_POWER] = -(fx * slip_x + fy * slip_y + mz * spin_w)
     out[F.C_TGAMMA] = -(fx * xi + fy * eta)
     out[F.C_STATUS] = status
-    return status
 
 
 @njit(cache=True, inline="always")

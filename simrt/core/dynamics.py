@@ -29,6 +29,7 @@ from numba import njit
 
 from simrt.core import fields as F
 from simrt.core import geometry as G
+from simrt.core import strips as S
 from simrt.core import table as TB
 from simrt.core.contact import patch as patch_forces
 from simrt.core.contact import wheel_force
@@ -431,10 +432,23 @@ def _wheel(M, d, xo, dxo, w, side, stage):
     eo = xo + int(ws[w, F.W_E_STATE]) + (0 if side == 1 else 1)
     zone = d[kin + F.K_TR_LOW_ADHESION] > 0.5
     status = 0
-    for p in range(n):
-        if patch_forces(patches[p], pose, v_o, w_l, v, M.law, M.friction, d[eo], zone,
-                        forces[p]):
-            status = F.STATUS_KERNEL
+    if int(M.law[F.L_MODEL]) != F.L_MODEL_HERTZ:  # strips: one patch per region
+        pp = F.Pair(pg[F.PR_W_Y0], pg[F.PR_W_DY], M.wheel[pair], pg[F.PR_R0], pg[F.PR_R_Y0],
+                    pg[F.PR_R_DY], M.rail[pair])
+        sw = d[wl + F.SCR_STRIPS:wl + F.SCR_STRIPS + F.N_STRIP_WORK]
+        n, st = S.wheel(pp, patches, n, pose, v_o, w_l, v, M.law, M.friction, d[eo], zone, sw,
+                        patches, forces)
+        if st & S.COARSE:
+            status |= F.STATUS_COARSE
+        if st & ~S.COARSE:
+            status |= F.STATUS_KERNEL
+        if write:
+            d[int(adr[F.A_NPATCH]) + wheel] = n
+    else:
+        for p in range(n):
+            if patch_forces(patches[p], pose, v_o, w_l, v, M.law, M.friction, d[eo], zone,
+                            forces[p]):
+                status = F.STATUS_KERNEL
     # loads on the wheelset (track axes): forces and moments about the wheel origin
     wheel_force(side, pose, patches, forces, n, res)
     fx, fy, fz = res[0], res[1], res[2]

@@ -80,6 +80,11 @@ LAW_FIELDS = (
     ("polach_ks", "-", "Polach reduction in the slip area"),
     ("adh_mu_low", "-", "degraded adhesion: friction factor at no recovery (1: off)"),
     ("adh_e_rec", "J", "degraded adhesion: dissipated energy for 63 % recovery"),
+    ("model", "-", "normal contact per patch: one Hertz ellipse, or strips solved by ANALYN "
+                   "(Sichani et al. 2014) or KPEC (Kik-Piotrowski, CONTACT's ellipse "
+                   "correction); simrt.core.strips", ("hertz", "analyn", "kpec")),
+    ("strip", "m", "strip width across the rolling direction along the surface (non-Hertzian "
+                   "models; on the wheel's node grid, finer on steep flanks)"),
 )
 N_LAW = len(LAW_FIELDS)
 
@@ -104,6 +109,38 @@ FORCE_FIELDS = (
     ("status", "-", "bit flags: 1 a/b or nu clamped, 2 NaN input, 4 bad parameter"),
 )
 N_FORCE = len(FORCE_FIELDS)
+
+# One strip of a non-Hertzian patch (simrt.core.strips), side-local like PATCH_FIELDS: the
+# strip's geometry at its wheel node, its normal solution and its share of the tangential
+# one; the pressure along x is p0 sqrt(1 - ((x - x) / half)^2). Kept per wheel in its
+# scratch (stage 0 in Data), the fields wear integrates.
+STRIP_FIELDS = (
+    ("eta", "m", "lateral position on the wheel profile (a wheel node: the strip grid)"),
+    ("y", "m", "lateral position on the rail profile"),
+    ("z", "m", "rail surface height"),
+    ("zw", "m", "wheel's undeformed surface height"),
+    ("x", "m", "strip centre along x relative to the wheel centre (the contact locus)"),
+    ("radius", "m", "rolling radius"),
+    ("angle", "rad", "the strip's own contact angle (rail slope)"),
+    ("slope", "-", "tan(angle)"),
+    ("h", "m", "undeformed gap along the strip's normal, < 0 interpenetrating"),
+    ("s", "m", "arc length across the region from its first strip"),
+    ("ds", "m", "strip width along the surface"),
+    ("a_curv", "1/m", "relative curvature along x (A)"),
+    ("b_curv", "1/m", "relative curvature across, from the gap's second difference (B)"),
+    ("half", "m", "half-length of the strip in contact (0: none)"),
+    ("p0", "Pa", "peak pressure of the strip"),
+    ("fn", "N", "normal force of the strip"),
+    ("fx", "N", "longitudinal tangential force of the strip"),
+    ("fy", "N", "lateral tangential force of the strip (region's tangent plane)"),
+    ("slip", "-", "share of the strip's elements in slip"),
+    ("tgamma", "N", "T-gamma of the strip: fx wx + fy wy at its rigid slip (FASTSIM only)"),
+)
+N_STRIP = len(STRIP_FIELDS)
+MAX_STRIPS = 200  # per wheel; a wheel that needs more coarsens its strips (STATUS coarse)
+STRIP_MINIMA = 32  # local minima per region given their own depth (strips._depths)
+# a wheel's strip storage: the strips, then the depth scratch, the minima and the regions
+N_STRIP_WORK = MAX_STRIPS * N_STRIP + MAX_STRIPS + 4 * STRIP_MINIMA + 4 * MAX_PATCHES
 
 
 # ---- multibody model (rows of float64 in the Model; integer-valued fields stored as floats)
@@ -285,6 +322,7 @@ STATUS_BITS = (
     ("derail", "-", "a wheelset beyond the derailment limit (roll or lateral)"),
     ("loss", "-", "a wheel out of contact"),
     ("kernel", "-", "a contact kernel flagged its inputs (clamped, NaN or a bad parameter)"),
+    ("coarse", "-", "a non-Hertzian wheel needed more than MAX_STRIPS strips: coarsened"),
 )
 
 # per-body kinematics of one evaluation: track frame origin and rotation (fixed frame), body
@@ -323,6 +361,8 @@ SCRATCH_FIELDS = (
     ("searches", 1, "-", "searches so far (a counter for the bench)"),
     ("keep", N_POSE + 3 + MAX_PATCHES * N_PATCH, "-",
      "keep(): pose0, base_n, base_pair, searches, then the base patches in use"),
+    ("strips", N_STRIP_WORK, "-", "non-Hertzian strips of the current stage (STRIP_FIELDS "
+                                  "rows, MAX_STRIPS of them), then their scratch"),
 )
 
 CTL_LINE = 8  # int64 words per 64-byte cache line
@@ -422,6 +462,7 @@ RT_FIELDS = (
     ("n_derail", "-", "steps flagged beyond the derailment limit"),
     ("n_loss", "-", "steps with a wheel out of contact"),
     ("n_kernel", "-", "steps with a contact-kernel flag"),
+    ("n_coarse", "-", "steps with a wheel whose strips were coarsened (STATUS coarse)"),
 )
 RT_BINS = 20000  # histogram bins of 1 us (the last one collects everything beyond)
 
@@ -552,6 +593,7 @@ _generate("P", PATCH_FIELDS)
 _generate("Q", POSE_FIELDS)
 _generate("L", LAW_FIELDS)
 _generate("C", FORCE_FIELDS)
+_generate("SR", STRIP_FIELDS)
 _generate("B", BODY_FIELDS)
 _generate("D", DOF_FIELDS)
 _generate("W", WHEELSET_FIELDS)

@@ -229,6 +229,7 @@ def run_rt(M, d, clk, n, tr, io, rec):
             rts[F.RT_N_DERAIL] += (status & F.STATUS_DERAIL) != 0
             rts[F.RT_N_LOSS] += (status & F.STATUS_LOSS) != 0
             rts[F.RT_N_KERNEL] += (status & F.STATUS_KERNEL) != 0
+            rts[F.RT_N_COARSE] += (status & F.STATUS_COARSE) != 0
         rts[F.RT_LOST] |= lost
         i += 1
         if tr.dec > 0 and rts[F.RT_STEPS] % tr.dec == 0 and rows < tr.rows.shape[0]:

@@ -49,6 +49,7 @@ class RunCfg(Strict):
     mu: Annotated[float, Field(gt=0, le=1)] | None = None
     speed_mode: Literal[F.choices(F.SCALAR_FIELDS, "speed_mode")] = "state"
     contact_stages: Literal[F.choices(F.SCALAR_FIELDS, "contact_stages")] = "moved"
+    contact_model: Literal[F.choices(F.LAW_FIELDS, "model")] | None = None  # None: vehicle's
     disturb_mm: float | None = None
     brake_bar: Annotated[float, Field(ge=0, le=10)] | None = None
     traction_demand_nm: Annotated[float, Field(ge=-20000, le=20000)] | None = None
@@ -127,7 +128,7 @@ def run_params(cfg: RigCfg) -> dict:
             "speed_mode": r.speed_mode, "contact_stages": r.contact_stages,
             "disturb_mm": r.disturb_mm, "brake_bar": r.brake_bar,
             "traction_demand_nm": r.traction_demand_nm, "adh_mu_low": r.adh_mu_low,
-            "adh_e_rec_j": r.adh_e_rec_j,
+            "adh_e_rec_j": r.adh_e_rec_j, "contact_model": r.contact_model,
             "low_adhesion": json.dumps(r.low_adhesion) if r.low_adhesion else None}
 
 

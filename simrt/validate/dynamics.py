@@ -228,6 +228,7 @@ def _kinematic_bogie_hz(v, gamma, l0=0.75, r0=0.46, a=1.28):
 
 
 RELEASES_MM = (3.0, 6.0, 9.0)  # lateral releases of the wagon; the check's is the first
+MODELS = F.choices(F.LAW_FIELDS, "model")  # normal contact models, reported side by side
 
 
 def _first_period(m, d0, release):
@@ -281,6 +282,7 @@ def manchester_hunting_frequency() -> Check:
     cf = contact_functions(wr, 10.0, 0.1)
     g1, g3 = (equivalent_conicity(cf.y_mm, cf.delta_r_mm, a) for a in (1.0, 3.0))
     figs, ok = {"tan_gamma_e_1mm": round(g1, 3), "tan_gamma_e_3mm": round(g3, 3)}, True
+    figs["contact_model"] = load_vehicle(MANCHESTER).cfg.contact.contact_model
     _, ax, save = _plot("dynamics_manchester_hunting")
     veh = load_vehicle(MANCHESTER)
     # the lateral mode that the gravitational stiffness alone gives a bogie (frame and two
@@ -311,6 +313,14 @@ def manchester_hunting_frequency() -> Check:
             row[f"release_{release:.0f}mm"] = {"f_Hz": round(f, 2),
                                                "first_period_peak_mm": round(peak * 1e3, 2),
                                                "rel_dev": round(f / np.mean(ref) - 1, 3)}
+        # every normal contact model side by side (the check's release)
+        for model in MODELS:
+            if model == veh.cfg.contact.contact_model:
+                continue
+            m, d0 = _build(veh, contact="table", speed=float(v), speed_mode="prescribed",
+                           law=_law(veh, contact_model=model))
+            f = _first_period(m, d0, RELEASES_MM[0] * 1e-3)[2]
+            row[model] = {"f_Hz": round(f, 2), "rel_dev": round(f / np.mean(ref) - 1, 3)}
         figs[f"{v}_m_s"] = row
     # diagnostic, not the criterion: the same wagon on the quasi-linear equivalent of its
     # pair, a cone with the pair's equivalent conicity at the release amplitude
@@ -330,7 +340,13 @@ def manchester_hunting_frequency() -> Check:
                  "seed 000 Table 1: 1.7/1.6, 2.5/2.6, 3.3/3.5, 4.6/4.4 Hz at 25, 40, 55, 70 m/s",
                  "first period after a 3 mm release within 20 % of the mean of ADAMS and "
                  "Simulink", bool(ok), figs,
-                 notes="open: matches at 70 m/s, 1.3-1.8x high at 25-55 m/s. The frequency "
+                 notes="open: matches at 70 m/s, 1.3-1.8x high at 25-55 m/s with Hertz; the "
+                       "non-Hertzian models (figures per speed: analyn, kpec) close part of "
+                       "the gap (ANALYN 1.5x, KPEC 1.4x at 25 m/s) but not the criterion: "
+                       "the tread-centre jump of this pair smooths into a fast but continuous "
+                       "shift of load between the two basins of the gap, and the "
+                       "contact-angle difference behind the gravitational stiffness remains. "
+                       "The frequency "
                        "falls with amplitude (figures release_6mm, release_9mm; not the "
                        "criterion, as the seed does not give its disturbance). The seed's "
                        "frequencies follow the rigid-bogie kinematic frequency at tan g_e about "

@@ -28,7 +28,13 @@ from simrt.config import MBENCH
 from simrt.core import creep
 from simrt.core import fields as F
 from simrt.core.hertz import ellipse
-from simrt.wheelrail.laws import ContactLaw, rolling_state, vertical_force, wheel_forces
+from simrt.wheelrail.laws import (
+    ContactLaw,
+    rolling_state,
+    strip_rows,
+    vertical_force,
+    wheel_forces,
+)
 from simrt.wheelrail.pair_cfg import load_wheelrail
 from simrt.wheelrail.placement import LEFT, RIGHT, WheelRail
 
@@ -60,10 +66,23 @@ def a22_reference() -> list[dict]:
                 for r in csv.DictReader(fh)]
 
 
-def mbench_law(law: str = "fastsim") -> ContactLaw:
-    """The benchmark's contact: mu 0.3 (constant), G 82 GPa, nu 0.28; static, so no damping."""
+MBENCH_STRIP = 0.2e-3  # m: CONTACT's grid in the benchmark (DX = DS = 0.2 mm)
+
+
+def mbench_law(law: str = "fastsim", contact_model: str = "hertz") -> ContactLaw:
+    """The benchmark's contact: mu 0.3 (constant), G 82 GPa, nu 0.28; static, so no damping;
+    non-Hertzian models on CONTACT's 0.2 mm strips."""
     return ContactLaw.preset(law, mu0=MBENCH_MU, shear_modulus_pa=MBENCH_G, poisson=MBENCH_NU,
-                             damping_ns_m=0.0, fastsim_nx=40, fastsim_ny=40)
+                             damping_ns_m=0.0, fastsim_nx=40, fastsim_ny=40,
+                             contact_model=contact_model, strip_m=MBENCH_STRIP)
+
+
+def a22_right_reference() -> list[dict]:
+    """CONTACT's right-wheel KPEC, ANALYN and exact rows at y = 0, 0.5, 5 mm."""
+    path = resources.files("simrt.validate") / "data" / "manchester_a22_right_kpec_analyn.csv"
+    with path.open() as fh:
+        return [{k: (v if k == "method" else float(v)) for k, v in r.items()}
+                for r in csv.DictReader(fh)]
 
 
 def solve_load(wr: WheelRail, law: ContactLaw, side: int, y: float, roll: float, yaw: float,
@@ -80,25 +99,35 @@ def solve_load(wr: WheelRail, law: ContactLaw, side: int, y: float, roll: float,
     return brentq(f, z0 - 2e-3, z0, xtol=1e-12)
 
 
-def manchester_contact(wr: WheelRail, law: str = "fastsim", fz: float = MBENCH_FZ) -> list[dict]:
-    """Contact patches of both wheels for the 21 positions of A-2.2 (list of dicts)."""
-    cl = mbench_law(law)
+def manchester_contact(wr: WheelRail, law: str = "fastsim", fz: float = MBENCH_FZ,
+                       contact_model: str = "hertz", cases: list[int] | None = None,
+                       sides: tuple[str, ...] = ("left", "right")) -> list[dict]:
+    """Contact patches of both wheels for the 21 positions of A-2.2 (list of dicts); cases
+    and sides select some of them."""
+    cl = mbench_law(law, contact_model)
     out = []
     for c in a22_cases():
+        if cases is not None and c["case"] not in cases:
+            continue
         # CONTACT (y right, yaw about z down) -> ISO 8855 track frame (y left, z up)
         y, yaw, roll = -c["y_ws_mm"] * 1e-3, -c["yaw_ws_rad"], c["roll_ws_rad"]
         v, spin = c["vx_mm_s"] * 1e-3, -c["vpitch_rad_s"]
         for side, name in ((LEFT, "left"), (RIGHT, "right")):
+            if name not in sides:
+                continue
             s = wr.side(side)
             z = solve_load(wr, cl, side, y, roll, yaw, v, spin, fz)
             pose = wr.pose(side, y, z, roll, yaw)
             v_o, w = rolling_state(side, pose, v, spin)
             patches, forces = wheel_forces(wr, cl, side, pose, v_o, w, v)
+            refs = _gap_centres(strip_rows(wr, len(patches)), len(patches)) \
+                if contact_model != "hertz" else [None] * len(patches)
             m = -1.0 if side == LEFT else 1.0  # side-local lateral -> CONTACT y (right)
             sgn = float(side)  # pseudo-scalars (spin) and CONTACT's in-plane y axis
             for k, (p, q) in enumerate(zip(patches, forces, strict=True), 1):
                 out.append({
                     "case": c["case"], "side": name, "patch": k, "law": law,
+                    "contact_model": contact_model,
                     "y_ws_mm": c["y_ws_mm"], "yaw_ws_rad": c["yaw_ws_rad"],
                     "roll_ws_rad": c["roll_ws_rad"], "z_ws_mm": -(z - s.r0) * 1e3,
                     "xcp_tr_mm": (pose[F.Q_X] + p[F.P_X]) * 1e3,
@@ -106,6 +135,9 @@ def manchester_contact(wr: WheelRail, law: str = "fastsim", fz: float = MBENCH_F
                     "zcp_tr_mm": -(s.z_rail0 + p[F.P_Z_RAIL]) * 1e3,
                     "delta_cp_rad": -m * p[F.P_ANGLE],
                     "ycp_rail_mm": m * p[F.P_Y_RAIL] * 1e3,
+                    # CONTACT's reference marker: the squared-gap weighted centre (strips)
+                    "ycp_ref_mm": m * (p[F.P_Y_RAIL] if refs[k - 1] is None
+                                       else refs[k - 1]) * 1e3,
                     "zcp_rail_mm": -p[F.P_Z_RAIL] * 1e3,
                     "ycp_wheel_mm": m * (p[F.P_Y_WHEEL] + s.eta_shift) * 1e3,
                     "zcp_wheel_mm": (p[F.P_RADIUS] - s.r0 + s.h_shift) * 1e3,
@@ -118,9 +150,22 @@ def manchester_contact(wr: WheelRail, law: str = "fastsim", fz: float = MBENCH_F
                     "mn_Nmm": sgn * q[F.C_MZ] * 1e3,
                     "pmax_MPa": q[F.C_PMAX] * 1e-6,
                     "a_mm": q[F.C_A] * 1e3, "b_mm": q[F.C_B] * 1e3,
+                    "area_mm2": math.pi * q[F.C_A] * q[F.C_B] * 1e6,
                     "mu": q[F.C_MU], "power_W": q[F.C_POWER], "tgamma_N": q[F.C_TGAMMA],
                     "status": int(q[F.C_STATUS]),
                 })
+    return out
+
+
+def _gap_centres(rows: np.ndarray, n: int) -> list[float]:
+    """Per patch the lateral rail position (m) weighted by the integral over x of the
+    squared interpenetration, (16/15) (-h)^2.5 / sqrt(A) per strip (CONTACT's
+    compute_wgt_center_1d with squared-gap weights)."""
+    out = []
+    for r in range(n):
+        s = rows[(rows[:, -1] == r) & (rows[:, F.SR_H] < 0)]
+        w = (-s[:, F.SR_H]) ** 2.5 / np.sqrt(s[:, F.SR_A_CURV])
+        out.append(float(np.sum(w * s[:, F.SR_Y]) / np.sum(w)) if len(s) else float("nan"))
     return out
 
 

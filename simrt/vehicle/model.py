@@ -98,6 +98,13 @@ def build(vehicle: Vehicle, track: np.ndarray, track_ds: float, dt: float = 5e-4
     """
     law = law or vehicle.cfg.contact
     wheelrails = [vehicle.wheelrail] + list(rails or [])
+    if law.contact_model != "hertz":
+        for wr in wheelrails:
+            dy = max(s.wheel.dy for s in (wr.left, wr.right))
+            if law.strip_m < dy * (1 - 1e-9):
+                raise ValueError(f"contact.strip_m: {law.strip_m * 1e3:g} mm is finer than "
+                                 f"the wheel profile's {dy * 1e3:g} mm grid (strips sit on "
+                                 f"its nodes: give a multiple of it)")
     pairs, pw, pr, sides = _pairs(wheelrails)
     nsec = int(track[:, F.T_SECTION].max()) + 1
     if nsec > len(wheelrails):

@@ -55,7 +55,7 @@ def from_files(vehicle_path, track_path, speed: float, dt: float = 5e-4, method:
 RUN_KEYS = ("vehicle", "track", "speed_m_s", "dt", "method", "contact", "law", "mu",
             "speed_mode", "contact_stages", "disturb_mm", "brake_bar", "traction_demand_nm",
             "adh_mu_low",
-            "adh_e_rec_j", "low_adhesion")
+            "adh_e_rec_j", "low_adhesion", "contact_model")
 
 
 def from_run(p: dict) -> tuple[Model, np.ndarray]:
@@ -74,8 +74,10 @@ def from_run(p: dict) -> tuple[Model, np.ndarray]:
                           method=txt("method", "rk4"), contact=txt("contact", "table"),
                           law=txt("law"), mu=num("mu"), speed_mode=txt("speed_mode", "state"),
                           contact_stages=txt("contact_stages", "every"),
-                          adhesion={k: num(k) for k in ("adh_mu_low", "adh_e_rec_j")
-                                    if num(k) is not None},
+                          adhesion={**{k: num(k) for k in ("adh_mu_low", "adh_e_rec_j")
+                                       if num(k) is not None},
+                                    **({"contact_model": txt("contact_model")}
+                                       if txt("contact_model") else {})},
                           zones=json.loads(txt("low_adhesion", "[]")))
     if num("disturb_mm"):
         disturb(model, d, num("disturb_mm") * 1e-3)
@@ -171,5 +173,6 @@ def summary(model: Model, d: np.ndarray, r: Run) -> dict:
 
 def status_names(status: int) -> list[str]:
     names = {F.STATUS_NAN: "nan", F.STATUS_DERAIL: "derailment-limit",
-             F.STATUS_LOSS: "contact-loss", F.STATUS_KERNEL: "kernel-flag"}
+             F.STATUS_LOSS: "contact-loss", F.STATUS_KERNEL: "kernel-flag",
+             F.STATUS_COARSE: "strips-coarsened"}
     return [n for bit, n in names.items() if status & bit]

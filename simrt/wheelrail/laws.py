@@ -18,10 +18,13 @@ from pydantic import Field, model_validator
 from simrt.config import Strict
 from simrt.core import contact as K
 from simrt.core import fields as F
+from simrt.core import strips as S
 from simrt.core.adhesion import friction
 from simrt.core.creep import LAW_NAMES, tangential
 from simrt.core.hertz import combined_modulus, ellipse
 from simrt.wheelrail.placement import WheelRail
+
+SEED_GAP = 0.2e-3  # m: search minima this close to contact seed the strip regions
 
 # Polach (2005), Table 2: recommended parameters for dry and wet rails.
 POLACH_SETS = {
@@ -48,6 +51,9 @@ class ContactLaw(Strict):
     polach_ks: Annotated[float, Field(gt=0.0, le=1.0)] = 1.0
     adh_mu_low: Annotated[float, Field(gt=0.0, le=1.0)] = 1.0
     adh_e_rec_j: Annotated[float, Field(ge=0.0)] = 0.0
+    contact_model: Literal["hertz", "analyn", "kpec"] = "hertz"
+    # strips: at most 1 mm, so a 3 mm wide flange-root patch still has 3 strips in contact
+    strip_m: Annotated[float, Field(ge=0.05e-3, le=1e-3)] = 0.5e-3
 
     @model_validator(mode="after")
     def _table(self):
@@ -80,6 +86,8 @@ class ContactLaw(Strict):
         p[F.L_FASTSIM_NX], p[F.L_FASTSIM_NY] = self.fastsim_nx, self.fastsim_ny
         p[F.L_POLACH_KA], p[F.L_POLACH_KS] = self.polach_ka, self.polach_ks
         p[F.L_ADH_MU_LOW], p[F.L_ADH_E_REC] = self.adh_mu_low, self.adh_e_rec_j
+        p[F.L_MODEL] = F.code(F.LAW_FIELDS, "model", self.contact_model)
+        p[F.L_STRIP] = self.strip_m
         return p
 
     def table(self) -> np.ndarray:
@@ -110,13 +118,37 @@ def rolling_state(side: int, pose: np.ndarray, v: float, spin: float,
 def wheel_forces(wr: WheelRail, law: ContactLaw, side: int, pose: np.ndarray,
                  v_o: np.ndarray, w: np.ndarray, v_roll: float, energy: float = 0.0,
                  degraded_zone: bool = False, patches: np.ndarray | None = None):
-    """Patches and their forces (N_FORCE rows) for one wheel at a side-local pose."""
-    p = wr.search(side, pose) if patches is None else patches
+    """Patches and their forces (N_FORCE rows) for one wheel at a side-local pose.
+
+    With a non-Hertzian ``contact_model`` the search's patches seed the strip regions
+    (``simrt.core.strips``) and each region is one patch; ``strips`` then holds the wheel's
+    strip storage (``strip_rows`` reads it)."""
+    p = wr.search(side, pose, gap_max=0.0 if law.contact_model == "hertz" else SEED_GAP) \
+        if patches is None else patches
     prm, tab = law.params(), law.table()
-    out = np.zeros((len(p), F.N_FORCE))
+    out = np.zeros((max(len(p), 1), F.N_FORCE))
+    if law.contact_model != "hertz":
+        pr = np.zeros((max(len(p), 1), F.N_PATCH))
+        pr[:len(p)] = p
+        n, _ = S.wheel(wr.side(side).pair(), pr, len(p), pose, v_o, w, v_roll, prm, tab,
+                       energy, degraded_zone, wr.strip_work, pr, out)
+        return pr[:n], out[:n]
     for k in range(len(p)):
         K.patch(p[k], pose, v_o, w, v_roll, prm, tab, energy, degraded_zone, out[k])
-    return p, out
+    return p, out[:len(p)]
+
+
+def strip_rows(wr: WheelRail, n: int) -> np.ndarray:
+    """The strips of the last non-Hertzian ``wheel_forces`` call that gave n patches (rows
+    STRIP_FIELDS, a column appended: the patch's index)."""
+    sw = wr.strip_work
+    st = sw[:F.MAX_STRIPS * F.N_STRIP].reshape(F.MAX_STRIPS, F.N_STRIP)
+    reg = sw[-4 * F.MAX_PATCHES:].reshape(F.MAX_PATCHES, 4)
+    rows = []
+    for r in range(n):
+        f, last = int(reg[r, 0]), int(reg[r, 1])
+        rows.append(np.column_stack([st[f:last + 1], np.full(last - f + 1, r)]))
+    return np.vstack(rows) if rows else np.zeros((0, F.N_STRIP + 1))
 
 
 def vertical_force(patches: np.ndarray, forces: np.ndarray) -> float:

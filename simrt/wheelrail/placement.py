@@ -21,6 +21,7 @@ from scipy.optimize import brentq
 
 from simrt.core import fields as F
 from simrt.core import geometry as G
+from simrt.core import strips as S
 from simrt.wheelrail.profile_files import Profile, RawProfile, incline, raw_from_points, resample
 
 NOMINAL_CIRCLE = 0.070  # m from the flange back to the nominal rolling circle
@@ -115,6 +116,7 @@ class WheelRail:
         self._pose = np.zeros(F.N_POSE)
         self._out = np.zeros((F.MAX_PATCHES, F.N_PATCH))
         self._work = np.zeros(G.work_size(max(s.wheel.n for s in sides)))
+        self.strip_work = np.zeros(S.work_size())  # non-Hertzian strips (laws.wheel_forces)
         h = hashlib.sha256()
         for s in sides:
             h.update(s.wheel.sha256.encode() + s.rail.sha256.encode())

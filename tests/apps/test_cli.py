@@ -137,8 +137,35 @@ def test_contact_curve_bad_range(capsys):
 def test_bench_contact_json(capsys):
     out = _json(capsys, ["bench", "contact", "--quick", "--json"])
     for k in ("kalker_she_us_per_patch", "polach_us_per_patch", "fastsim_20x20_us_per_patch",
-              "hertz_us_per_patch"):
+              "hertz_us_per_patch", "analyn_us_per_patch", "kpec_us_per_patch",
+              "fastsim_strips_us_per_patch", "analyn_wheel_stage_us"):
         assert out[k] > 0
+    assert out["strips_per_patch"] >= 3
+
+
+@pytest.mark.parametrize("model", ["analyn", "kpec"])
+def test_benchmark_with_a_non_hertzian_model(capsys, model):
+    rows = _json(capsys, ["benchmark", "manchester-contact", "--json", "--contact-model", model])
+    assert {r["contact_model"] for r in rows} == {model}
+    left = [r for r in rows if r["side"] == "left"]
+    assert sorted({r["case"] for r in left}) == list(range(1, 22))
+    for r in rows:
+        assert r["area_mm2"] > 0 and r["fn_N"] > 0
+        assert abs(r["ycp_ref_mm"] - r["ycp_rail_mm"]) < 5.0  # two definitions of one place
+
+
+def test_contact_patch_json_and_plot(capsys, tmp_path):
+    png = tmp_path / "patch.png"
+    rep = _json(capsys, ["contact-patch", "--y-mm", "-0.5", "--contact-model", "analyn",
+                         "--plot", str(png), "--json"])
+    assert png.stat().st_size > 10_000
+    assert rep["patches"] and rep["strips"]
+    loaded = [s for s in rep["strips"] if s["half"] > 0]
+    fn = sum(s["fn"] for s in rep["strips"])  # the scalar sum: at least the resultant
+    assert fn >= sum(p["fn_N"] for p in rep["patches"]) * (1 - 1e-12)
+    assert all(0.0 <= s["slip"] <= 1.0 for s in loaded)
+    assert main(["contact-patch", "--contact-model", "hertz"]) == 0
+    assert "patch 1" in capsys.readouterr().out
 
 
 def test_run_vehicle_json_summary_and_plot(capsys, tmp_path):

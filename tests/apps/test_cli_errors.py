@@ -42,7 +42,7 @@ def test_python_m_help_lists_every_command():
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     for cmd in ("run", "doctor", "record", "daemon", "ctl", "replay", "compare", "conicity",
-                "benchmark", "contact-curve", "validate", "bench", "table"):
+                "benchmark", "contact-curve", "contact-patch", "validate", "bench", "table"):
         assert f"    {cmd} " in out.stdout
     assert "99.85 %)" in out.stdout
 
@@ -131,6 +131,24 @@ def test_a_bad_vehicle_file_names_file_and_key(capsys, tmp_path):
     assert main(["run", str(bad), "--track", TRACK]) == 2
     err = capsys.readouterr().err
     assert err.startswith("simrt run: error: ") and "veh.toml" in err and "no_such_key" in err
+
+
+def test_a_bad_contact_model_names_the_key(capsys, tmp_path):
+    bad = tmp_path / "veh.toml"
+    bad.write_text((ROOT / VEH).read_text().replace('law = "kalker-she"',
+                                                    'law = "kalker-she"\ncontact_model = "x"'))
+    assert main(["run", str(bad), "--track", TRACK]) == 2
+    err = capsys.readouterr().err
+    assert "veh.toml" in err and "contact_model" in err and "analyn" in err
+    assert _options("run")["--contact-model"].choices == ("hertz", "analyn", "kpec")
+
+
+def test_strips_finer_than_the_profile_grid_are_refused():
+    from simrt.vehicle.sim import from_files
+
+    with pytest.raises(ValueError, match=r"contact\.strip_m: 0\.06 mm is finer than the wheel "
+                                         r"profile's 0\.1 mm grid"):
+        from_files(VEH, TRACK, 30.0, adhesion={"contact_model": "analyn", "strip_m": 0.6e-4})
 
 
 def test_a_bad_layout_file_names_file_and_key(capsys, tmp_path):

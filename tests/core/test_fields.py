@@ -163,13 +163,15 @@ def test_the_scratch_table_is_packed_in_order():
     assert F.SCR_BASE - F.SCR_FORCE == F.MAX_PATCHES * F.N_FORCE
     assert F.SCR_BASE_N - F.SCR_BASE == F.MAX_PATCHES * F.N_PATCH
     assert (F.SCR_BASE_PAIR, F.SCR_SEARCHES) == (F.SCR_BASE_N + 1, F.SCR_BASE_N + 2)
-    assert F.N_SCR - F.SCR_KEEP == F.N_POSE + 3 + F.MAX_PATCHES * F.N_PATCH
+    assert F.SCR_STRIPS - F.SCR_KEEP == F.N_POSE + 3 + F.MAX_PATCHES * F.N_PATCH
+    assert F.N_SCR - F.SCR_STRIPS == F.N_STRIP_WORK  # strips.wheel's storage, in one piece
 
 
 def test_status_bits_are_distinct_powers_of_two():
     bits = [getattr(F, f"STATUS_{F._const(n)}") for n, *_ in F.STATUS_BITS]
-    assert bits == [1, 2, 4, 8]
-    assert (F.STATUS_NAN, F.STATUS_DERAIL, F.STATUS_LOSS, F.STATUS_KERNEL) == (1, 2, 4, 8)
+    assert bits == [1, 2, 4, 8, 16]
+    assert (F.STATUS_NAN, F.STATUS_DERAIL, F.STATUS_LOSS, F.STATUS_KERNEL,
+            F.STATUS_COARSE) == (1, 2, 4, 8, 16)
 
 
 def test_the_lifecycle_codes_are_the_same_everywhere():

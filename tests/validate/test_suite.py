@@ -23,7 +23,8 @@ NAMES = ["profiles.s1002_generator", "profiles.60e1_generator",
          "dynamics.manchester_critical_speed", "dynamics.manchester_curving", "dynamics.braking",
          "dynamics.determinism"]
 # open against its reference (see the check's notes and issue 4): must fail until fixed
-OPEN = ["dynamics.manchester_hunting_frequency"]
+OPEN = ["dynamics.manchester_hunting_frequency", "contact.nonhertz_same_method",
+        "contact.nonhertz_vs_exact"]
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -52,6 +53,25 @@ def test_s1002_hundredths(results):
 def test_all_nine_en15302_cases(results):
     f = results["en15302.delta_r_from_profiles"].figures
     assert all(f[f"E{i}"]["within_annex_f"] for i in range(1, 10))
+
+
+def test_non_hertzian_models_beside_hertz(results):
+    """What the open non-Hertzian checks do establish: ANALYN reproduces CONTACT's ANALYN
+    at the two tread positions in Fn (1 %), peak pressure (6 %) and the gap-weighted
+    contact position (0.3 mm), and every model is within tolerance of the exact solution
+    on all 21 left-wheel cases; the hunting frequency is reported for every model."""
+    same = {r["y_ws_mm"]: r for r in results["contact.nonhertz_same_method"].figures["analyn"]}
+    for y in (0.0, 0.5):
+        r = same[y]
+        assert abs(r["d_fn_N_pct"]) <= 1 and abs(r["d_pmax_MPa_pct"]) <= 6, r
+        assert abs(r["d_ycp_ref_mm"]) <= 0.3, r
+    exact = results["contact.nonhertz_vs_exact"].figures
+    for model in ("hertz", "analyn", "kpec"):
+        assert all(c["within"] for c in exact[model] if c["case"].startswith("left")), model
+    hunt = results["dynamics.manchester_hunting_frequency"].figures
+    for v in (25, 40, 55, 70):
+        row = hunt[f"{v}_m_s"]
+        assert all(0.5 < row[m]["f_Hz"] < 8 for m in ("analyn", "kpec")), row
 
 
 def test_hunting_frequency_on_the_equivalent_cone(results):

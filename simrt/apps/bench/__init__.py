@@ -27,6 +27,7 @@ from simrt.config import MBENCH, ROOT
 from simrt.core import creep, hertz
 from simrt.core import fields as F
 from simrt.core import geometry as G
+from simrt.core import strips as S
 from simrt.core import table as T
 from simrt.core.dynamics import deriv
 from simrt.core.step import run as run_steps
@@ -34,6 +35,7 @@ from simrt.vehicle.model import build as build_model
 from simrt.vehicle.model import disturb
 from simrt.vehicle.track_cfg import load_track
 from simrt.vehicle.vehicle_cfg import load_vehicle
+from simrt.wheelrail.laws import ContactLaw
 from simrt.wheelrail.pair_cfg import load_wheelrail
 from simrt.wheelrail.placement import LEFT
 from simrt.wheelrail.table_cache import Grid, build
@@ -153,6 +155,85 @@ def _loop_hertz(n, curv, e_star, exact):
     return acc
 
 
+@njit(cache=True)
+def _loop_strips(n, pp, poses, seeds, nseed, v_o, w, prm, fric, sw, patches, forces, search,
+                 prominence, work):
+    """n wheel calls of the strip models on the poses (their seeds precomputed, or searched
+    when ``search``); returns the patches made."""
+    total = 0
+    for k in range(n):
+        i = k % poses.shape[0]
+        if search:
+            ns = G.search(pp, poses[i], 2e-4, prominence, False, work, patches)
+        else:
+            ns = nseed[i]
+            for q in range(ns):
+                for f in range(F.N_PATCH):
+                    patches[q, f] = seeds[i, q, f]
+        m, _ = S.wheel(pp, patches, ns, poses[i], v_o, w, 30.0, prm, fric, 0.0, False, sw,
+                       patches, forces)
+        total += m
+    return total
+
+
+@njit(cache=True)
+def _loop_fastsim_strips(n, st, f, l, inp, g_mod, nu, nx):
+    acc = 0.0
+    for k in range(n):
+        xi, eta, phi, fn, mu = inp[k % inp.shape[0]]
+        fx, fy, mz, a, b, s = S._fastsim(st, f, l, xi, eta, phi, fn, mu, g_mod, nu, nx, 0.0,
+                                         0.0, 1.0)
+        acc += fx + fy + mz
+    return acc
+
+
+def _strips(out: dict, n: int, reps: int) -> None:
+    """us per wheel (= per patch: one region each here) of ANALYN and KPEC with FASTSIM on
+    0.5 mm strips, 20 elements each, Manchester pair, random poses 5-60 um deep; the search
+    included (one wheel-stage) and FASTSIM on the strips alone."""
+    wr, _ = load_wheelrail(MBENCH)
+    poses = _poses(wr, LEFT, 256, seed=7)
+    pp = wr.side(LEFT).pair()
+    seeds = np.zeros((len(poses), F.MAX_PATCHES, F.N_PATCH))
+    nseed = np.zeros(len(poses), dtype=np.int64)
+    for i, p in enumerate(poses):
+        sp = wr.search(LEFT, p, gap_max=2e-4)
+        nseed[i] = len(sp)
+        seeds[i, :len(sp)] = sp
+    v_o = np.array([30.0, 0.02, 0.0])
+    w = np.array([0.0, 30.0 / 0.46 * 1.001, 0.01])
+    sw = np.zeros(S.work_size())
+    work = np.zeros(G.work_size(wr.side(LEFT).wheel.n))
+    patches = np.zeros((F.MAX_PATCHES, F.N_PATCH))
+    forces = np.zeros((F.MAX_PATCHES, F.N_FORCE))
+    calls = max(n // 40, 200)
+    for model in ("analyn", "kpec"):
+        law = ContactLaw(contact_model=model, strip_m=0.5e-3, fastsim_nx=20)
+        prm, fric = law.params(), law.table()
+        args = (pp, poses, seeds, nseed, v_o, w, prm, fric, sw, patches, forces)
+        made = _loop_strips(len(poses), *args, False, wr.prominence, work)
+        for search, key in ((False, "us_per_patch"), (True, "wheel_stage_us")):
+            t = _best_of(lambda search=search, args=args: _loop_strips(
+                calls, *args, search, wr.prominence, work), reps)
+            out[f"{model}_{key}"] = round(t / calls * 1e6 * len(poses) / max(made, 1)
+                                          if key == "us_per_patch" else t / calls * 1e6, 3)
+    # FASTSIM alone on the strips of the last pose (ANALYN)
+    law = ContactLaw(contact_model="analyn", strip_m=0.5e-3, fastsim_nx=20)
+    m, _ = S.wheel(pp, seeds[0].copy(), nseed[0], poses[0], v_o, w, 30.0, law.params(),
+                   law.table(), 0.0, False, sw, patches, forces)
+    st = sw[:F.MAX_STRIPS * F.N_STRIP].reshape(F.MAX_STRIPS, F.N_STRIP)
+    reg = sw[-4 * F.MAX_PATCHES:].reshape(F.MAX_PATCHES, 4)
+    f, last = int(reg[0, 0]), int(reg[0, 1])
+    rng = np.random.default_rng(9)
+    inp = np.column_stack([rng.uniform(-5e-3, 5e-3, 64), rng.uniform(-5e-3, 5e-3, 64),
+                           rng.uniform(-1.0, 1.0, 64), np.full(64, forces[0, F.C_FN]),
+                           rng.uniform(0.1, 0.4, 64)])
+    _loop_fastsim_strips(10, st, f, last, inp, 82e9, 0.28, 20)
+    t = _best_of(lambda: _loop_fastsim_strips(calls, st, f, last, inp, 82e9, 0.28, 20), reps)
+    out["fastsim_strips_us_per_patch"] = round(t / calls * 1e6, 3)
+    out["strips_per_patch"] = int(np.sum(st[f:last + 1, F.SR_HALF] > 0))
+
+
 def contact(quick: bool = False) -> dict:
     """us per patch for Hertz and each tangential law, one run, random realistic inputs."""
     rng = np.random.default_rng(5)
@@ -177,13 +258,22 @@ def contact(quick: bool = False) -> dict:
         _loop_hertz(10, curv, 1.14e11, exact)
         t = _best_of(lambda exact=exact: _loop_hertz(n, curv, 1.14e11, exact), reps)
         out[key] = round(t / n * 1e6, 4)
+    _strips(out, n, reps)
     out["goals"] = {"kalker_she_us_per_patch": 0.3, "polach_us_per_patch": 0.5,
-                    "fastsim_20x20_us_per_patch": 5.0, "hertz_us_per_patch": 0.3}
+                    "fastsim_20x20_us_per_patch": 5.0, "hertz_us_per_patch": 0.3,
+                    "analyn_wheel_stage_us": 7.0}
     out["calls"] = n
     return out
 
 
 _WAGON: list = []  # the vehicle and track, loaded once per process
+
+
+def _wagon_law(model: str) -> ContactLaw:
+    """The wagon's own contact law with another normal contact model."""
+    if not _WAGON:
+        _wagon("table")
+    return _WAGON[0].cfg.contact.model_copy(update={"contact_model": model})
 
 
 def _wagon(contact: str, **kw):
@@ -311,6 +401,18 @@ def step(quick: bool = False) -> dict:
                 searched, local = _table_calls(m, d, n // 5)
                 out["table_search_share"] = round(searched, 4)
                 out["table_local_window_share"] = round(local, 4)
+    # the non-Hertzian models beside Hertz (table, moved: the default)
+    for model in ("analyn", "kpec"):
+        m, d = _wagon("table", contact_stages="moved", law=_wagon_law(model))
+        run_steps(m.M, d, 10)
+        start = d.copy()
+
+        def go(m=m, d=d, start=start):
+            d[:] = start
+            run_steps(m.M, d, n // 4)
+        us = _best_of(go, reps) / (n // 4) * 1e6
+        out[f"table_moved_{model}_us_per_step"] = round(us, 2)
+        out[f"table_moved_{model}_realtime_factor"] = round(5e-4 / (us * 1e-6), 2)
     # baselines: scipy's RK45 over the same derivative (online contact, as ours below),
     # compiled and interpreted; the interpreted one over a shorter span (about 6 ms a call)
     m, d = _wagon("online", contact_stages="every")  # a pure derivative, as scipy expects

@@ -83,9 +83,28 @@ def _baseline(n, period, spin_ns, hist):
     return worst
 
 
-def _model(contact: str):
+def _model(contact: str, contact_model: str | None = None):
     return from_files(WAGON, "tracks/straight.toml", 30.0, contact=contact,
-                      speed_mode="prescribed")
+                      speed_mode="prescribed",
+                      adhesion={"contact_model": contact_model} if contact_model else None)
+
+
+def _pool_and_projection(m, d0, lays, n: int, profile_n: int, ex: float) -> dict:
+    """Inline vs two-core afap, the per-wheel profile and the 8-core projection of a model."""
+    t_in, t_two = _afap(m, d0, lays, n)
+    prof = np.zeros(2 + 8)
+    _profile(m.M, d0.copy(), profile_n, prof)
+    wheel_us = prof[1:9] / 1e3
+    stage = (prof[0] + prof[9]) / 1e3 + float(wheel_us.max()) + ex
+    step = float(4 * stage)
+    return {"afap_us_per_step": {"inline": round(t_in, 1), "two-core": round(t_two, 1)},
+            "two_core_speedup": round(t_in / t_two, 2),
+            "per_stage_us": {"begin": round(prof[0] / 1e3, 2),
+                             "finish": round(prof[9] / 1e3, 2),
+                             "wheel_mean": round(float(wheel_us.mean()), 2),
+                             "wheel_max": round(float(wheel_us.max()), 2)},
+            "projection_8core": {"step_us": round(step, 1), "max_rate_hz": round(1e6 / step),
+                                 "meets_10khz": step <= 100.0}}
 
 
 def exchange_overhead(n: int) -> dict:
@@ -158,6 +177,11 @@ def rt(quick: bool = False, duration: float | None = None) -> dict:
         "meets_10khz": step <= 100.0,
         "formula": "4 RK4 stages x (begin + finish + slowest wheel + spin exchange); "
                    "each wheel on its own isolated core, measured costs from this host"}
+    # the non-Hertzian contact beside it (table seeds, strips per stage): the pool's work
+    for cm in ("analyn", "kpec"):
+        mm, dd = _model("table", cm)
+        res[cm] = _pool_and_projection(mm, dd, [inline, two], n // 2,
+                                          100 if quick else 1000, ex)
     # real time at 2 kHz: the host's baseline, then the loop (two-core, online contact)
     period = 500_000
     nb = int(min(duration, 10.0) * 2000)
@@ -193,7 +217,9 @@ def rt(quick: bool = False, duration: float | None = None) -> dict:
                             "degraded": st["degraded"], "host": st["host"]}
     res["goals"] = {"exchange_spin_median_us": 2.0, "two_core_speedup": 1.5,
                     "projection_8core_10khz": True}
-    res["met"] = {"exchange_spin_median_us": ex <= 2.0,
+    res["goals"]["analyn_two_core_speedup"] = 1.5
+    res["met"] = {"analyn_two_core_speedup": res["analyn"]["two_core_speedup"] >= 1.5,
+                  "exchange_spin_median_us": ex <= 2.0,
                   "two_core_speedup": res["two_core_speedup"] >= 1.5,
                   "projection_8core_10khz": res["projection_8core"]["meets_10khz"]}
     res["machine"] = {"cpu": platform.processor() or platform.machine(),

@@ -14,6 +14,7 @@ from simrt.apps.cli import (
     compare,
     conicity,
     contact_curve,
+    contact_patch,
     ctl,
     daemon,
     doctor,
@@ -31,7 +32,7 @@ __all__ = ["UsageError", "main", "parser"]
 
 # in the order of `simrt --help`
 COMMANDS = (run, doctor, record, daemon, ctl, replay, compare, conicity, benchmark,
-            contact_curve, validate, bench, table)
+            contact_curve, contact_patch, validate, bench, table)
 
 
 def parser() -> argparse.ArgumentParser:

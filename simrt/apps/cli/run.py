@@ -40,6 +40,9 @@ def add_subparser(sub) -> None:
                         "once the wheel has moved 0.5 um from the last search (carried until "
                         "then; the default)")
     r.add_argument("--law", choices=law_choices())
+    r.add_argument("--contact-model", choices=F.choices(F.LAW_FIELDS, "model"),
+                   help="normal contact: one Hertz ellipse per patch, or strips (ANALYN, "
+                        "KPEC); default: the vehicle's [contact] contact_model")
     r.add_argument("--mu", type=number("", 0, 1, lo_open=True),
                    help="friction coefficient (replaces the vehicle's)")
     r.add_argument("--disturb-mm", type=number("mm", -20, 20),
@@ -90,7 +93,8 @@ def cmd_run(a) -> int:
     params = {"vehicle": str(a.vehicle), "track": str(a.track), "speed_m_s": a.speed_kmh / 3.6,
               "dt": a.dt, "method": a.method, "contact": a.contact, "law": a.law, "mu": a.mu,
               "speed_mode": a.speed_mode, "contact_stages": a.contact_stages,
-              "disturb_mm": a.disturb_mm, "brake_bar": a.brake_bar}
+              "disturb_mm": a.disturb_mm, "brake_bar": a.brake_bar,
+              "contact_model": a.contact_model}
     # ValueError for bad input: the contact law's rules (--mu), a track using more rail
     # sections than the vehicle places, a table grid without nodes (files: ConfigError)
     with bad_input(ValueError):
