@@ -17,6 +17,8 @@ from pathlib import Path
 from rich.console import Console
 from rich.table import Table
 
+from simrt.runtime import stale
+
 MEMLOCK_MIN = 256 * 2**20  # bytes
 CAP_SYS_NICE = 23  # bit in /proc/self/status CapEff
 _DOC = "see systemd/README.md"
@@ -225,6 +227,19 @@ def _cores(online: list[int] | None, layout: list[int] | None, needed: int | Non
                  "; ".join(problems) + (": use a layout for this host" if problems else ""))
 
 
+def _stale(root: Path) -> Check:
+    """Segments in /dev/shm that killed runs left (``stale.find``)."""
+    if not (root / "dev" / "shm").is_dir():
+        return _unknown("stale segments", "no /dev/shm: POSIX shared memory is needed")
+    segs = stale.find(str(root / "dev" / "shm"), root / "proc")
+    if not segs:
+        return Check("stale segments", "none", True, False, "")
+    mb = sum(s["bytes"] for s in segs) / 2**20
+    names = ", ".join(s["name"] for s in segs[:3]) + (" ..." if len(segs) > 3 else "")
+    return Check("stale segments", f"{len(segs)} ({mb:.1f} MB): {names}", False, False,
+                 "left by runs killed whole; the supervisor removes them when it starts")
+
+
 def cpuset_path(root: Path) -> str | None:
     """The cgroup-v2 cpuset.cpus.effective of this process, relative to root (or None).
 
@@ -291,6 +306,7 @@ def check(layout_cpus: list[int] | None = None, n_cpus_needed: int | None = None
         _smt(root),
         _cores(online, layout_cpus, n_cpus_needed),
         _affinity(status, layout_cpus, n_cpus_needed, online, root),
+        _stale(root),
     ]
 
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 import multiprocessing as mp
 import signal
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -27,7 +28,7 @@ from pydantic import Field, model_validator
 from simrt.config import ROOT, ConfigError, Strict, read_toml, resolve, validate
 from simrt.core import fields as F
 from simrt.record.session import Client, Session
-from simrt.runtime import shm
+from simrt.runtime import shm, stale
 from simrt.runtime.bridges import Bridges, CanCfg, EcuCfg, ZenohCfg
 from simrt.runtime.io import IoPort, Lifecycle
 from simrt.runtime.loop import Loop, reason
@@ -213,7 +214,13 @@ class Supervisor:
 
     def run(self) -> int:
         """Run the rig; a model change while armed (``scenario``, ``set-adhesion``) re-arms
-        with the new config (a new loop process and recording)."""
+        with the new config (a new loop process and recording). Segments that runs killed
+        whole left in /dev/shm are removed first (``stale``)."""
+        removed = stale.clean()
+        if removed:
+            self.summary["stale_segments_removed"] = [s["name"] for s in removed]
+            print(f"simrt: removed {len(removed)} stale segment(s) of killed runs from "
+                  f"{shm.SHM_DIR}", file=sys.stderr)
         while True:
             self._rearm = None
             code = self._run_once()

@@ -43,6 +43,7 @@ def make_tree(root: Path, *, n_cpus=8, memlock="unlimited", rtprio="99", rt="1",
         p = root / rel
         p.parent.mkdir(parents=True, exist_ok=True)
         p.write_text(text + "\n")
+    (root / "dev" / "shm").mkdir(parents=True, exist_ok=True)  # no stale segments
     return root
 
 
