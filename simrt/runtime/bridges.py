@@ -14,7 +14,9 @@ import os
 import select
 import subprocess
 import sys
+import threading
 import time
+from collections import deque
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -49,6 +51,51 @@ class ZenohCfg(Strict):
     setpoint_hz: Annotated[float, Field(gt=0, le=1000)] = 100.0
 
 
+class Pipes:
+    """A child's stdout and stderr read continuously by threads, so a chatty process never
+    blocks on a full pipe: stderr lines go on to our stderr (the journal under systemd) as
+    they come, the first ECHO_LINES of them, and both keep their last KEEP lines for the
+    results. stdout is followed once its ``ready`` line has been read (``follow``)."""
+
+    KEEP = 200
+    ECHO_LINES = 100
+
+    def __init__(self, name: str, proc: subprocess.Popen):
+        self.name, self.proc = name, proc
+        self.out: deque = deque(maxlen=self.KEEP)
+        self.err: deque = deque(maxlen=self.KEEP)
+        self.err_lines = 0
+        self._threads = [self._thread(proc.stderr, self.err, echo=True)]
+        self._following = False
+
+    def _thread(self, stream, keep, echo: bool) -> threading.Thread:
+        t = threading.Thread(target=self._read, args=(stream, keep, echo), daemon=True,
+                             name=f"pipe-{self.name}")
+        t.start()
+        return t
+
+    def _read(self, stream, keep, echo: bool) -> None:
+        for line in stream:
+            keep.append(line)
+            if echo:
+                self.err_lines += 1
+                if self.err_lines <= self.ECHO_LINES:
+                    print(f"[{self.name}] {line}", end="", file=sys.stderr)
+
+    def follow(self) -> None:
+        """Start reading stdout (after the ready line was read from its descriptor)."""
+        if not self._following:
+            self._following = True
+            self._threads.append(self._thread(self.proc.stdout, self.out, echo=False))
+
+    def finish(self, timeout: float = 5.0) -> tuple[str, str]:
+        """The kept stdout and stderr once the process has ended and the pipes are drained."""
+        self.follow()  # what is left on stdout, if it was never followed
+        for t in self._threads:
+            t.join(timeout)
+        return "".join(self.out), "".join(self.err)
+
+
 class Bridges:
     """Start, watch and stop the bridge processes and threads of one daemon."""
 
@@ -59,6 +106,7 @@ class Bridges:
         self.handler, self.port = handler, port
         self.server = self.bridge = self.ecu_proc = self.traction_proc = self.zenoh = None
         self.results: dict = {}
+        self.pipes: dict[int, Pipes] = {}  # by pid
 
     def _bus_args(self, bridge: bool = False) -> list[str]:
         """The bus options of a CAN process (the bridge's CLI names a remote server by host
@@ -72,7 +120,7 @@ class Bridges:
 
     def _ecu(self, kind: str) -> subprocess.Popen:
         return self._spawn(["-m", "hil_bridge.can.ecu.run", "--kind", kind, *self._bus_args(),
-                            "--axles", str(self.n_axles)])
+                            "--axles", str(self.n_axles)], f"{kind}-ecu")
 
     def start(self) -> None:
         if self.can.enabled:
@@ -83,7 +131,8 @@ class Bridges:
             self.bridge = self._spawn(["-m", "hil_bridge.can.bridge", "--spec", str(spec),
                                        *self._bus_args(bridge=True), "--axles",
                                        str(self.n_axles), "--inputs", ",".join(self.can.inputs),
-                                       "--tx-period", str(self.can.tx_period_s)])
+                                       "--tx-period", str(self.can.tx_period_s)],
+                                      "can-bridge")
             if self.ecu.wsp:
                 self.ecu_proc = self._ecu("wsp")
             if self.ecu.traction:
@@ -92,6 +141,7 @@ class Bridges:
                                ("reference traction ECU", self.traction_proc)):
                 if proc is not None:
                     self._await_ready(proc, what)
+                    self.pipes[proc.pid].follow()
         if self.zen.enabled:
             self.zenoh = ZenohBridge(local_config(self.zen.listen_port), self.rig, self.port,
                                      self.handler, telemetry_hz=self.zen.telemetry_hz,
@@ -112,19 +162,22 @@ class Bridges:
                                    f"{self.can.channel}) within [can] ready_timeout_s = "
                                    f"{self.can.ready_timeout_s:g} s")
             if select.select([fd], [], [], min(left, 0.2))[0]:
-                b = os.read(fd, 1)  # unbuffered: stop() reads the rest through communicate
+                b = os.read(fd, 1)  # unbuffered: the Pipes thread reads on from here
                 if not b:
                     break
                 line += b
         if line.strip().decode(errors="replace") != READY:
             code = proc.wait(5)
-            err = proc.stderr.read()[-2000:] if proc.stderr else ""
+            err = self.pipes[proc.pid].finish()[1][-2000:]
             raise RuntimeError(f"the {what} exited with code {code} before it opened its "
                                f"bus: {err.strip() or line.decode(errors='replace')}")
 
-    def _spawn(self, args: list[str]) -> subprocess.Popen:
-        return subprocess.Popen([sys.executable, *args], cwd=ROOT, stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True)
+    def _spawn(self, args: list[str], name: str | None = None) -> subprocess.Popen:
+        """A child process with its pipes drained from the start (``Pipes``)."""
+        p = subprocess.Popen([sys.executable, *args], cwd=ROOT, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+        self.pipes[p.pid] = Pipes(name or "child", p)
+        return p
 
     def lost(self) -> str | None:
         """The name of a bridge that has died (a fault), else None. The ECU is the
@@ -148,16 +201,18 @@ class Bridges:
             if p.poll() is None:
                 p.terminate()
             try:
-                out, err = p.communicate(timeout=10)
+                p.wait(timeout=10)
             except subprocess.TimeoutExpired:
                 p.kill()
-                out, err = p.communicate()
+                p.wait()
+            out, err = self.pipes[p.pid].finish()
             try:
                 last = out.strip().splitlines()[-1:]  # the final stats line (after 'ready')
                 self.results[name] = json.loads(last[0]) if last else {}
             except json.JSONDecodeError:
                 self.results[name] = {"stdout": out[-2000:]}
             self.results[name]["exit_code"] = p.returncode
+            self.results[name]["stderr_lines"] = self.pipes[p.pid].err_lines
             if p.returncode not in (0, -15) and err:
                 self.results[name]["stderr"] = err[-2000:]
         if self.server is not None:

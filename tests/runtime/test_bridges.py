@@ -40,7 +40,7 @@ def test_stats_after_ready_are_parsed(tmp_path):
     b = _bridges(tmp_path, "import json; print('ready', flush=True); print(json.dumps({'tx': 7}))")
     b._await_ready(b.bridge, "CAN bridge")
     b.bridge.wait(10)
-    assert b.stop()["can_bridge"] == {"tx": 7, "exit_code": 0}
+    assert b.stop()["can_bridge"] == {"tx": 7, "exit_code": 0, "stderr_lines": 0}
 
 
 def test_a_bridge_that_exits_first_names_its_code_and_error(tmp_path):
@@ -57,3 +57,20 @@ def test_a_bridge_that_never_opens_its_bus_times_out(tmp_path):
                        match=r"CAN bridge did not open its bus .* ready_timeout_s = 0.5 s"):
         b._await_ready(b.bridge, "CAN bridge")
     _end(b)
+
+
+def test_a_chatty_bridge_never_blocks_on_its_pipes(tmp_path, capfd):
+    """2 MB on stderr before ready and 2 MB on each pipe after it (a pipe holds 64 kB): the
+    process runs to its end on its own, while nobody calls stop; its stats still parse, its
+    stderr is counted, and only the first lines are passed on."""
+    code = ("import sys, json; line = 'w' * 99 + '\\n'; sys.stderr.write(line * 20000); "
+            "print('ready', flush=True); sys.stdout.write(line * 20000); "
+            "sys.stderr.write(line * 20000); print(json.dumps({'tx': 3}))")
+    b = _bridges(tmp_path, code)
+    b._await_ready(b.bridge, "CAN bridge")
+    b.pipes[b.bridge.pid].follow()
+    assert b.bridge.wait(30) == 0  # not blocked on a full pipe
+    res = b.stop()["can_bridge"]
+    assert res["tx"] == 3 and res["exit_code"] == 0 and res["stderr_lines"] == 40000
+    err = capfd.readouterr().err
+    assert 0 < err.count("[child] ") <= 100
