@@ -81,9 +81,34 @@ class LayoutCfg(Strict):
         return self
 
 
-def load_layout(path) -> LayoutCfg:
-    """Read and validate a layout TOML (errors name the file, key and rule)."""
-    return validate(LayoutCfg, path, read_toml(path))
+def load_layout(path, host: bool = True) -> LayoutCfg:
+    """Read and validate a layout TOML (errors name the file, key and rule); for this host
+    (``for_host``) unless ``host`` is False."""
+    lay = validate(LayoutCfg, path, read_toml(path))
+    return for_host(lay) if host else lay
+
+
+def oversubscribed(layout: LayoutCfg, avail: set[int] | None = None) -> str | None:
+    """Why the layout's spin waits cannot work here: more spinning processes (dynamics and
+    workers) than the cores this process may run on (``avail``, default its affinity), so
+    a waiter spins on the core its partner needs (seen: real-time factor 0.007). None when
+    they can, or when the layout yields anyway."""
+    avail = set(os.sched_getaffinity(0)) if avail is None else set(avail)
+    n = 1 + len(layout.workers)
+    if layout.wait != "spin" or n <= len(avail):
+        return None
+    return (f"layout {layout.name}: {n} spinning processes on {len(avail)} core(s) "
+            f"(wait = \"spin\" needs a core each): its waits yield instead")
+
+
+def for_host(layout: LayoutCfg, avail: set[int] | None = None) -> LayoutCfg:
+    """The layout as this host can run it: spin waits turned to yield when oversubscribed
+    (a RuntimeWarning says why)."""
+    why = oversubscribed(layout, avail)
+    if why is None:
+        return layout
+    warnings.warn(why, RuntimeWarning, stacklevel=2)
+    return layout.model_copy(update={"wait": "yield"})
 
 
 def owners(layout: LayoutCfg, n_wheels: int) -> np.ndarray:
@@ -252,7 +277,7 @@ def host_layout(spare: int = 1, avail: set[int] | None = None) -> str:
     avail = set(os.sched_getaffinity(0)) if avail is None else set(avail)
     best, most = "inline", 0
     for path in sorted((ROOT / "config" / "rt").glob("*.toml")):
-        lay = load_layout(path)
+        lay = load_layout(path, host=False)
         need = set(cpus(lay)) or {0}
         if need <= avail and len(avail - need) >= spare and len(lay.workers) > most:
             best, most = lay.name, len(lay.workers)

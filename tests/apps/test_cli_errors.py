@@ -151,6 +151,17 @@ def test_strips_finer_than_the_profile_grid_are_refused():
         from_files(VEH, TRACK, 30.0, adhesion={"contact_model": "analyn", "strip_m": 0.6e-4})
 
 
+def test_doctor_reports_an_oversubscribed_spin_layout(capsys, monkeypatch):
+    import json
+    import os
+
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1})
+    main(["doctor", "--layout", "rtcontact-8core", "--json"])
+    rows = {r["name"]: r for r in json.loads(capsys.readouterr().out)}
+    assert rows["wait"]["value"] == "spin -> yield" and not rows["wait"]["ok"]
+    assert "8 spinning processes on 2 core(s)" in rows["wait"]["advice"]
+
+
 def test_a_bad_layout_file_names_file_and_key(capsys, tmp_path):
     bad = tmp_path / "lay.toml"
     bad.write_text('name = "x"\nwiat = "spin"\n')

@@ -30,6 +30,21 @@ def test_shipped_layouts_load():
     assert load_layout(LAYOUTS / "inline.toml").workers == []
 
 
+def test_spin_on_too_few_cores_yields_and_says_why():
+    from simrt.runtime.workers import for_host, oversubscribed
+
+    eight = load_layout(LAYOUTS / "rtcontact-8core.toml", host=False)
+    assert eight.wait == "spin"
+    why = oversubscribed(eight, avail={0, 1})
+    assert why and "8 spinning processes on 2 core(s)" in why
+    with pytest.warns(RuntimeWarning, match="its waits yield instead"):
+        assert for_host(eight, avail={0, 1}).wait == "yield"
+    assert oversubscribed(eight, avail=set(range(8))) is None  # a core each: spin stays
+    assert for_host(eight, avail=set(range(8))).wait == "spin"
+    two = load_layout(LAYOUTS / "two-core.toml", host=False)
+    assert oversubscribed(two.model_copy(update={"wait": "spin"}), avail={0, 1}) is None
+
+
 def test_bad_layouts_name_file_key_and_rule(tmp_path):
     p = tmp_path / "bad.toml"
     p.write_text('name = "x"\n[dynamics]\nwheels = [0]\n[[workers]]\nname = "a"\nwheels = [0]\n')
