@@ -274,13 +274,20 @@ def wheel(M, d, xo, dxo, wheel, stage):
 
 
 @njit(cache=True, inline="always")
+def _pair(M, pair):
+    """The wheel and rail profiles of a pair as the contact kernels read them."""
+    pg = M.pairs[pair]
+    return F.Pair(pg[F.PR_W_Y0], pg[F.PR_W_DY], M.wheel[pair], pg[F.PR_R0], pg[F.PR_R_Y0],
+                  pg[F.PR_R_DY], M.rail[pair])
+
+
+@njit(cache=True, inline="always")
 def _find(M, pair, pose, work, out):
     """Patches of a wheel pose on its pair by the table or the online search into out;
     their count. Minima within GAP_MARGIN of contact are kept (for carrying)."""
     scal = M.scal
     pg = M.pairs[pair]
-    pp = F.Pair(pg[F.PR_W_Y0], pg[F.PR_W_DY], M.wheel[pair], pg[F.PR_R0], pg[F.PR_R_Y0],
-                pg[F.PR_R_DY], M.rail[pair])
+    pp = _pair(M, pair)
     if int(scal[F.M_CONTACT_MODE]) == F.M_CONTACT_MODE_TABLE:
         return TB.contact(M.table[pair], M.table_count[pair], M.table_cells[pair],
                           M.table_grid, pg[F.PR_B] - pg[F.PR_Y_RAIL0], pg[F.PR_Z_REF], pp, pose,
@@ -433,11 +440,9 @@ def _wheel(M, d, xo, dxo, w, side, stage):
     zone = d[kin + F.K_TR_LOW_ADHESION] > 0.5
     status = 0
     if int(M.law[F.L_MODEL]) != F.L_MODEL_HERTZ:  # strips: one patch per region
-        pp = F.Pair(pg[F.PR_W_Y0], pg[F.PR_W_DY], M.wheel[pair], pg[F.PR_R0], pg[F.PR_R_Y0],
-                    pg[F.PR_R_DY], M.rail[pair])
         sw = d[wl + F.SCR_STRIPS:wl + F.SCR_STRIPS + F.N_STRIP_WORK]
-        n, st = S.wheel(pp, patches, n, pose, v_o, w_l, v, M.law, M.friction, d[eo], zone, sw,
-                        patches, forces)
+        n, st = S.wheel(_pair(M, pair), patches, n, pose, v_o, w_l, v, M.law, M.friction,
+                        d[eo], zone, sw, patches, forces)
         if st & S.COARSE:
             status |= F.STATUS_COARSE
         if st & ~S.COARSE:

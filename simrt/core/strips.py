@@ -60,6 +60,16 @@ _G4X = (0.069431844202974, 0.330009478207572, 0.669990521792428, 0.9305681557970
 _G4W = (0.173927422568727, 0.326072577431273, 0.326072577431273, 0.173927422568727)
 
 
+@njit(cache=True, inline="always")
+def views(sw):
+    """A wheel's strip storage as (strips (MAX_STRIPS, N_STRIP), depth scratch, regions
+    (MAX_PATCHES, 4)): the one place that knows its layout."""
+    o = F.MAX_STRIPS * F.N_STRIP
+    r = o + F.MAX_STRIPS + 4 * MAX_MIN
+    return (sw[:o].reshape((F.MAX_STRIPS, F.N_STRIP)), sw[o:r],
+            sw[r:r + 4 * F.MAX_PATCHES].reshape((F.MAX_PATCHES, 4)))
+
+
 def work_size():
     """Floats of strip storage per wheel (fields.N_STRIP_WORK): the strips (MAX_STRIPS x
     N_STRIP), the depth scratch (MAX_STRIPS + 4 MAX_MIN) and the regions (MAX_PATCHES x 4)."""
@@ -194,7 +204,7 @@ def _surface(st, f, l):
         st[k, F.SR_S] = st[k - 1, F.SR_S] + math.sqrt(dy * dy + dz * dz)
     for k in range(f, l + 1):
         lo, hi = max(k - 1, f), min(k + 1, l)
-        st[k, F.SR_DS] = 0.5 * (st[hi, F.SR_S] - st[lo, F.SR_S]) * (2.0 / (hi - lo))
+        st[k, F.SR_DS] = (st[hi, F.SR_S] - st[lo, F.SR_S]) / (hi - lo)
         b = MIN_CURV
         if f < k < l:
             dl = st[k, F.SR_S] - st[k - 1, F.SR_S]
@@ -323,7 +333,7 @@ def _strip_u(c, y0, y1):
 
 @njit(cache=True)
 def _kpec(st, f, l, e_star, g_mod, nu):
-    """KPEC on strips f..l: half-lengths, peak pressures and forces; returns delta (m)."""
+    """KPEC on strips f..l: half-lengths, peak pressures and forces."""
     for k in range(f, l + 1):
         st[k, F.SR_HALF] = st[k, F.SR_P0] = st[k, F.SR_FN] = 0.0
     jm = f
@@ -332,7 +342,7 @@ def _kpec(st, f, l, e_star, g_mod, nu):
             jm = k
     delta = -st[jm, F.SR_H]
     if not (delta > 0.0):
-        return 0.0
+        return
     # equivalent ellipse at the half penetration: A at the deepest strip, B from the extent
     thr = -0.5 * delta
     i0, i1 = jm, jm
@@ -375,7 +385,7 @@ def _kpec(st, f, l, e_star, g_mod, nu):
         else:
             u += _strip_u(c, y0, y1)
     if u <= 0.0:
-        return delta
+        return
     # u(0) = (1 - nu) / (pi G) P u = delta: the amplitude P of p = P sqrt(c^2 - x^2)
     amp = delta * math.pi * g_mod / ((1.0 - nu) * u)
     for k in range(f + 1, l):
@@ -383,7 +393,6 @@ def _kpec(st, f, l, e_star, g_mod, nu):
         if c > 0.0:
             st[k, F.SR_P0] = amp * c
             st[k, F.SR_FN] = 0.5 * math.pi * amp * c * c * st[k, F.SR_DS]
-    return delta
 
 
 @njit(cache=True, inline="always")
@@ -484,13 +493,10 @@ def wheel(pp, seeds, nseed, pose, v_o, w, v_roll, prm, table, energy, zone, sw, 
     pp: the pair (``fields.Pair``); seeds: the search's patches (PATCH_FIELDS rows, nseed
     of them; their wheel positions seed the regions); pose, v_o, w, v_roll, prm, table,
     energy, zone as ``contact.patch``. sw: (work_size(),) the wheel's strip storage (the
-    strips first, ``strip_view``). patches, forces: outputs (patches may be the seeds' own
+    layout ``views`` gives). patches, forces: outputs (patches may be the seeds' own
     array). Returns (patches, status: creep's bits, and COARSE when coarsened).
     """
-    st = sw[:F.MAX_STRIPS * F.N_STRIP].reshape((F.MAX_STRIPS, F.N_STRIP))
-    o = F.MAX_STRIPS * F.N_STRIP
-    dep = sw[o:o + F.MAX_STRIPS + 4 * MAX_MIN]
-    reg = sw[o + F.MAX_STRIPS + 4 * MAX_MIN:].reshape((F.MAX_PATCHES, 4))
+    st, dep, reg = views(sw)
     model = int(prm[F.L_MODEL])
     e_star, g_mod, nu = prm[F.L_E_STAR], prm[F.L_G_MOD], prm[F.L_NU]
     w_dy = pp[1]
@@ -510,21 +516,19 @@ def wheel(pp, seeds, nseed, pose, v_o, w, v_roll, prm, table, energy, zone, sw, 
         f, l = int(reg[r, 0]), int(reg[r, 1])
         _surface(st, f, l)
         if model == F.L_MODEL_KPEC:
-            delta = _kpec(st, f, l, e_star, g_mod, nu)
+            _kpec(st, f, l, e_star, g_mod, nu)
         else:
             _depths(st, f, l, dep)
             _analyn(st, f, l, dep, e_star)
-            delta = 0.0
-            for k in range(f, l + 1):
-                delta = max(delta, -st[k, F.SR_H])
-        status |= _region(st, f, l, delta, pose, v_o, w, v_roll, prm, table, energy, zone,
+        status |= _region(st, f, l, pose, v_o, w, v_roll, prm, table, energy, zone,
                           patches[r], forces[r])
     return nreg, status
 
 
 @njit(cache=True, inline="always")
-def _region(st, f, l, delta, pose, v_o, w, v_roll, prm, table, energy, zone, prow, out):
-    """The resultant of one region as a patch row and its forces; returns creep status."""
+def _region(st, f, l, pose, v_o, w, v_roll, prm, table, energy, zone, prow, out):
+    """The resultant of one region as a patch row (its approach: the deepest strip's) and
+    its forces; returns creep status."""
     ny = nz = wsum = 0.0
     ys = zs = zws = xs = es = rs = ss = 0.0
     pmax = 0.0
@@ -550,8 +554,9 @@ def _region(st, f, l, delta, pose, v_o, w, v_roll, prm, table, energy, zone, pro
         pmax = max(pmax, st[k, F.SR_P0])
     for k in range(F.N_FORCE):
         out[k] = 0.0
+    delta = max(0.0, -st[jm, F.SR_H])
     prow[F.P_PEN] = delta
-    prow[F.P_GAP] = st[jm, F.SR_H] / math.cos(st[jm, F.SR_ANGLE])
+    prow[F.P_GAP] = st[jm, F.SR_H] * math.sqrt(1.0 + st[jm, F.SR_SLOPE] ** 2)
     prow[F.P_HILL] = 1.0
     if wsum <= 0.0:  # touching, no strip loaded: the deepest strip's place
         ys, zs, zws, xs, es, rs = (st[jm, F.SR_Y], st[jm, F.SR_Z], st[jm, F.SR_ZW],
@@ -568,7 +573,7 @@ def _region(st, f, l, delta, pose, v_o, w, v_roll, prm, table, energy, zone, pro
     prow[F.P_Y_RAIL], prow[F.P_Z_RAIL], prow[F.P_Z_WHEEL] = ys, zs, zws
     prow[F.P_Y_WHEEL], prow[F.P_X], prow[F.P_RADIUS] = es, xs, rs
     prow[F.P_ANGLE], prow[F.P_SLOPE] = ang, math.tan(ang)
-    if not math.isfinite(delta) or not math.isfinite(fn_el):
+    if not math.isfinite(prow[F.P_GAP]) or not math.isfinite(fn_el):
         out[F.C_STATUS] = NAN_INPUT
         return NAN_INPUT
     # kinematics at the load centre (as contact.patch at a patch's point)

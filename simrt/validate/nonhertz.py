@@ -9,6 +9,8 @@ FASTSIM 40 elements per strip.
 
 from __future__ import annotations
 
+import functools
+
 from simrt.figures import plt
 from simrt.figures import save as save_png
 from simrt.validate import checks as V
@@ -25,8 +27,10 @@ def _main(rows: list[dict]) -> dict | None:
     return max(rows, key=lambda r: r["fn_N"]) if rows else None
 
 
+@functools.cache
 def _right(model: str) -> dict[float, dict]:
-    """Our right-wheel main patch at the three reference positions."""
+    """Our right-wheel main patch at the three reference positions (both checks use it;
+    solved once per model)."""
     wr, _ = MB.load_mbench()
     rows = MB.manchester_contact(wr, "fastsim", contact_model=model,
                                  cases=list(RIGHT_CASES.values()), sides=("right",))

@@ -21,10 +21,9 @@ from simrt.core import fields as F
 from simrt.core import strips as S
 from simrt.core.adhesion import friction
 from simrt.core.creep import LAW_NAMES, tangential
+from simrt.core.dynamics import GAP_MARGIN  # the minima a run keeps seed the strips
 from simrt.core.hertz import combined_modulus, ellipse
 from simrt.wheelrail.placement import WheelRail
-
-SEED_GAP = 0.2e-3  # m: search minima this close to contact seed the strip regions
 
 # Polach (2005), Table 2: recommended parameters for dry and wet rails.
 POLACH_SETS = {
@@ -123,7 +122,7 @@ def wheel_forces(wr: WheelRail, law: ContactLaw, side: int, pose: np.ndarray,
     With a non-Hertzian ``contact_model`` the search's patches seed the strip regions
     (``simrt.core.strips``) and each region is one patch; ``strips`` then holds the wheel's
     strip storage (``strip_rows`` reads it)."""
-    p = wr.search(side, pose, gap_max=0.0 if law.contact_model == "hertz" else SEED_GAP) \
+    p = wr.search(side, pose, gap_max=0.0 if law.contact_model == "hertz" else GAP_MARGIN) \
         if patches is None else patches
     prm, tab = law.params(), law.table()
     out = np.zeros((max(len(p), 1), F.N_FORCE))
@@ -141,9 +140,7 @@ def wheel_forces(wr: WheelRail, law: ContactLaw, side: int, pose: np.ndarray,
 def strip_rows(wr: WheelRail, n: int) -> np.ndarray:
     """The strips of the last non-Hertzian ``wheel_forces`` call that gave n patches (rows
     STRIP_FIELDS, a column appended: the patch's index)."""
-    sw = wr.strip_work
-    st = sw[:F.MAX_STRIPS * F.N_STRIP].reshape(F.MAX_STRIPS, F.N_STRIP)
-    reg = sw[-4 * F.MAX_PATCHES:].reshape(F.MAX_PATCHES, 4)
+    st, _, reg = S.views(wr.strip_work)
     rows = []
     for r in range(n):
         f, last = int(reg[r, 0]), int(reg[r, 1])

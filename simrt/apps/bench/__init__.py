@@ -29,7 +29,7 @@ from simrt.core import fields as F
 from simrt.core import geometry as G
 from simrt.core import strips as S
 from simrt.core import table as T
-from simrt.core.dynamics import deriv
+from simrt.core.dynamics import GAP_MARGIN, deriv
 from simrt.core.step import run as run_steps
 from simrt.vehicle.model import build as build_model
 from simrt.vehicle.model import disturb
@@ -164,7 +164,7 @@ def _loop_strips(n, pp, poses, seeds, nseed, v_o, w, prm, fric, sw, patches, for
     for k in range(n):
         i = k % poses.shape[0]
         if search:
-            ns = G.search(pp, poses[i], 2e-4, prominence, False, work, patches)
+            ns = G.search(pp, poses[i], GAP_MARGIN, prominence, False, work, patches)
         else:
             ns = nseed[i]
             for q in range(ns):
@@ -197,7 +197,7 @@ def _strips(out: dict, n: int, reps: int) -> None:
     seeds = np.zeros((len(poses), F.MAX_PATCHES, F.N_PATCH))
     nseed = np.zeros(len(poses), dtype=np.int64)
     for i, p in enumerate(poses):
-        sp = wr.search(LEFT, p, gap_max=2e-4)
+        sp = wr.search(LEFT, p, gap_max=GAP_MARGIN)
         nseed[i] = len(sp)
         seeds[i, :len(sp)] = sp
     v_o = np.array([30.0, 0.02, 0.0])
@@ -221,8 +221,7 @@ def _strips(out: dict, n: int, reps: int) -> None:
     law = ContactLaw(contact_model="analyn", strip_m=0.5e-3, fastsim_nx=20)
     m, _ = S.wheel(pp, seeds[0].copy(), nseed[0], poses[0], v_o, w, 30.0, law.params(),
                    law.table(), 0.0, False, sw, patches, forces)
-    st = sw[:F.MAX_STRIPS * F.N_STRIP].reshape(F.MAX_STRIPS, F.N_STRIP)
-    reg = sw[-4 * F.MAX_PATCHES:].reshape(F.MAX_PATCHES, 4)
+    st, _, reg = S.views(sw)
     f, last = int(reg[0, 0]), int(reg[0, 1])
     rng = np.random.default_rng(9)
     inp = np.column_stack([rng.uniform(-5e-3, 5e-3, 64), rng.uniform(-5e-3, 5e-3, 64),

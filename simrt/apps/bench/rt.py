@@ -158,23 +158,13 @@ def rt(quick: bool = False, duration: float | None = None) -> dict:
     n = 400 if quick else 2000
     inline = load_layout(layout_path("inline"))
     two = load_layout(layout_path("two-core"))
-    t_in, t_two = _afap(m, d0, [inline, two], n)
-    res["online_afap_us_per_step"] = {"inline": round(t_in, 1), "two-core": round(t_two, 1)}
-    res["two_core_speedup"] = round(t_in / t_two, 2)
-    # per-wheel cost and the 8-core projection
-    prof = np.zeros(2 + 8)
-    d = d0.copy()
-    _profile(m.M, d, 200 if quick else 2000, prof)
-    wheel_us = prof[1:9] / 1e3
     ex = res["exchange"]["spin"]["median_us"]
-    stage = (prof[0] + prof[9]) / 1e3 + float(wheel_us.max()) + ex
-    res["per_stage_us"] = {"begin": round(prof[0] / 1e3, 2), "finish": round(prof[9] / 1e3, 2),
-                           "wheel_mean": round(float(wheel_us.mean()), 2),
-                           "wheel_max": round(float(wheel_us.max()), 2)}
-    step = float(4 * stage)
+    hz = _pool_and_projection(m, d0, [inline, two], n, 200 if quick else 2000, ex)
+    res["online_afap_us_per_step"] = hz["afap_us_per_step"]
+    res["two_core_speedup"] = hz["two_core_speedup"]
+    res["per_stage_us"] = hz["per_stage_us"]
     res["projection_8core"] = {
-        "step_us": round(step, 1), "max_rate_hz": round(1e6 / step),
-        "meets_10khz": step <= 100.0,
+        **hz["projection_8core"],
         "formula": "4 RK4 stages x (begin + finish + slowest wheel + spin exchange); "
                    "each wheel on its own isolated core, measured costs from this host"}
     # the non-Hertzian contact beside it (table seeds, strips per stage): the pool's work

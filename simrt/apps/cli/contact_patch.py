@@ -38,8 +38,8 @@ def patch_report(a) -> dict:
 
     wr, _ = load_wheelrail(a.config)
     with bad_input(ValueError):  # the benchmark's material and friction (mu 0.3, 82 GPa)
-        law = ContactLaw(**{**mbench_law("fastsim").model_dump(),
-                            "contact_model": a.contact_model, "strip_m": a.strip_mm * 1e-3})
+        law = ContactLaw(**{**mbench_law("fastsim", a.contact_model).model_dump(),
+                            "strip_m": a.strip_mm * 1e-3})
     side = LEFT if a.side == "left" else RIGHT
     y, yaw = a.y_mm * 1e-3, a.yaw_mrad * 1e-3
     roll, _ = wr.rigid(y, yaw)
