@@ -8,6 +8,7 @@ otherwise; plots go to ``validate.checks.PLOT_DIR`` when it is set (``simrt vali
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import brentq
@@ -179,22 +180,46 @@ def single_wheelset() -> Check:
                  "(ours are representative, see the vehicle file)", bool(ok), figs)
 
 
+@dataclass
+class Ramp:
+    """A ramp-down run: its trace, the leading wheelset's |y| (mm) and its envelope (mm),
+    the limit cycle's mean envelope (mm) while held at the start speed, and the critical
+    speed (m/s; NaN when the envelope never falls below ``fall`` times the cycle's)."""
+
+    r: object
+    y_mm: np.ndarray
+    env_mm: np.ndarray
+    cycle_mm: float
+    vc: float
+
+
+def ramp_down(m, d, v0, v1, decel, hold, record_dt=0.01, window_s=1.0, fall=0.5) -> Ramp:
+    """The ramp-down method of seed 000's critical speed on a disturbed model (prescribed
+    speed): held hold (s) at v0, then down to v1 (m/s) at decel (m/s2); the critical speed is
+    where the window_s envelope of the leading wheelset's |y| falls below fall times the
+    limit cycle's mean envelope between 1 s and hold."""
+    gin = m.layout.view(d, "in_global")
+
+    def ramp(model, d, t):
+        gin[0, F.GI_SPEED_SET] = v0 if t < hold else max(v1, v0 - decel * (t - hold))
+    r = simulate(m, d, hold + (v0 - v1) / decel, record_dt=record_dt, on_chunk=ramp)
+    y = np.abs(r.ws_y[:, 0]) * 1e3
+    w = int(round(window_s / record_dt))
+    env = np.array([y[max(0, i - w):i + 1].max() for i in range(len(y))])
+    big = float(env[(r.t > 1.0) & (r.t < hold)].mean())
+    below = np.nonzero((env < fall * big) & (r.t > hold))[0]
+    vc = float(r.v[below[0]]) if len(below) else float("nan")
+    return Ramp(r, y, env, big, vc)
+
+
 @check("dynamics.manchester_critical_speed")
 def manchester_critical_speed() -> Check:
     v0, v1, decel, hold = 90.0, 40.0, 0.5, 3.0
     m, d = _build(MANCHESTER, _long_tangent(9000.0), contact="table", speed=v0,
                   speed_mode="prescribed")
     disturb(m, d, 6e-3)
-    gin = m.layout.view(d, "in_global")
-
-    def ramp(model, d, t):
-        gin[0, F.GI_SPEED_SET] = v0 if t < hold else max(v1, v0 - decel * (t - hold))
-    r = simulate(m, d, hold + (v0 - v1) / decel, record_dt=0.01, on_chunk=ramp)
-    y = np.abs(r.ws_y[:, 0]) * 1e3
-    env = np.array([y[max(0, i - 100):i + 1].max() for i in range(len(y))])  # 1 s envelope
-    big = float(env[(r.t > 1.0) & (r.t < hold)].mean())
-    below = np.nonzero((env < 0.5 * big) & (r.t > hold))[0]
-    vc = float(r.v[below[0]]) if len(below) else float("nan")
+    rd = ramp_down(m, d, v0, v1, decel, hold)  # 1 s envelope
+    r, y, env, big, vc = rd.r, rd.y_mm, rd.env_mm, rd.cycle_mm, rd.vc
     table = {str(v): round(float(env[np.argmin(abs(r.v - v))]), 2) for v in range(85, 39, -5)}
     lo, hi = 0.9 * min(SEED000_VCRIT), 1.1 * max(SEED000_VCRIT)
     figs = {"critical_speed_m_s": round(vc, 1), "limit_cycle_amp_mm": round(big, 2),

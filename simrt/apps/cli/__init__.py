@@ -21,6 +21,7 @@ from simrt.apps.cli import (
     record,
     replay,
     run,
+    study,
     table,
     validate,
 )
@@ -32,7 +33,7 @@ __all__ = ["UsageError", "main", "parser"]
 
 # in the order of `simrt --help`
 COMMANDS = (run, doctor, record, daemon, ctl, replay, compare, conicity, benchmark,
-            contact_curve, contact_patch, validate, bench, table)
+            contact_curve, contact_patch, validate, study, bench, table)
 
 
 def parser() -> argparse.ArgumentParser:
