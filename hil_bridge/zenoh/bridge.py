@@ -22,93 +22,30 @@ Key space (``<rig>``: one key chunk, ``[A-Za-z0-9_.-]+``):
 Non-finite floats are sent as null (JSON has no NaN). Without a port (``port=None``) only the
 commands, ``telemetry/rt`` and the token exist.
 
-Commands: the query payload is a JSON object (an empty payload means ``{}``), validated
-strictly (pydantic, unknown fields refused, no string-to-number coercion, finite numbers). The
-reply is always an ok sample on the command's key, ``{"ok": true, "result": ...}`` or
-``{"ok": false, "error": "<command>: <field>: <problem>"}``. Model-changing commands
-(``MODEL_CHANGING``) are refused while ``handler.status()["state"] == "running"``. Handler
-calls are serialized (one command at a time). Nothing raises out of a zenoh callback:
-failures are counted in ``stats()``.
+Commands: ``hil_bridge.commands`` (validation, the lifecycle rule, one at a time, counted),
+shared with the daemon's other transports; the reply is always an ok sample on the
+command's key, ``{"ok": true, "result": ...}`` or ``{"ok": false, "error": ...}``. Nothing
+raises out of a zenoh callback: failures are counted in ``stats()``.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import re
 import threading
 import time
-from typing import Any, Protocol
+from typing import Any
 
 import zenoh
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
+from hil_bridge.commands import COMMANDS, Commands, dumps
 from simrt.runtime.io import output_names
 
 PREFIX = "simrt"
-COMMANDS = ("start", "stop", "status", "scenario", "set-adhesion")
-MODEL_CHANGING = frozenset({"scenario", "set-adhesion"})
-MAX_PAYLOAD = 64 * 1024
 STATE_KEYS = ("s", "v", "accel", "cb_ay", "cb_az", "status")
 AXLE_STATE_KEYS = ("omega", "speed", "slip", "pressure")
 _RIG_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
 JSON = zenoh.Encoding.APPLICATION_JSON
-
-
-class Handler(Protocol):
-    """What the bridge dispatches to (the daemon); each returns (ok, message/result)."""
-
-    def start(self) -> tuple[bool, Any]: ...
-    def stop(self) -> tuple[bool, Any]: ...
-    def status(self) -> dict: ...
-    def scenario(self, name: str) -> tuple[bool, Any]: ...
-    def set_adhesion(self, mu: float, from_m: float, to_m: float) -> tuple[bool, Any]: ...
-
-
-class _Cmd(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
-
-
-class StartCmd(_Cmd):
-    pass
-
-
-class StopCmd(_Cmd):
-    pass
-
-
-class StatusCmd(_Cmd):
-    pass
-
-
-class ScenarioCmd(_Cmd):
-    name: str = Field(min_length=1, max_length=256)
-
-
-class SetAdhesionCmd(_Cmd):
-    """A low-adhesion zone: friction factor ``mu`` in (0, 1] from ``from_m`` to ``to_m``."""
-
-    mu: float = Field(gt=0.0, le=1.0, allow_inf_nan=False)
-    from_m: float = Field(ge=0.0, allow_inf_nan=False)
-    to_m: float = Field(allow_inf_nan=False)
-
-    @field_validator("to_m")
-    @classmethod
-    def _after_from(cls, v: float, info) -> float:
-        f = info.data.get("from_m")
-        if f is not None and not v > f:
-            raise ValueError(f"must be greater than from_m ({f})")
-        return v
-
-
-SCHEMAS: dict[str, type[_Cmd]] = {
-    "start": StartCmd, "stop": StopCmd, "status": StatusCmd,
-    "scenario": ScenarioCmd, "set-adhesion": SetAdhesionCmd,
-}
-
-
-class CommandError(Exception):
-    """A command refused before or by dispatch (its message goes into the error reply)."""
 
 
 def rig_key(rig: str, *parts: str) -> str:
@@ -118,71 +55,14 @@ def rig_key(rig: str, *parts: str) -> str:
     return "/".join((PREFIX, rig, *parts))
 
 
-def clean(obj: Any) -> Any:
-    """A JSON-safe copy: non-finite floats -> None, tuples -> lists, numpy scalars -> Python."""
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    if obj is None or isinstance(obj, (bool, int, str)):
-        return obj
-    if isinstance(obj, dict):
-        return {str(k): clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [clean(v) for v in obj]
-    item = getattr(obj, "item", None)  # numpy scalar / 0-d array
-    if callable(item):
-        try:
-            return clean(item())
-        except (TypeError, ValueError):
-            pass
-    tolist = getattr(obj, "tolist", None)
-    if callable(tolist):
-        return clean(tolist())
-    return str(obj)
-
-
-def dumps(obj: Any) -> bytes:
-    return json.dumps(clean(obj), separators=(",", ":"), allow_nan=False).encode()
-
-
-def _reject_constant(name: str):
-    raise ValueError(f"{name} is not allowed")
-
-
-def parse_payload(command: str, raw: bytes | None) -> _Cmd:
-    """Decode and validate a command payload; CommandError naming the field otherwise."""
-    if raw is None or not raw.strip():
-        data: Any = {}
-    else:
-        if len(raw) > MAX_PAYLOAD:
-            raise CommandError(f"{command}: payload: too large ({len(raw)} bytes)")
-        try:
-            data = json.loads(raw.decode("utf-8"), parse_constant=_reject_constant)
-        except (UnicodeDecodeError, ValueError) as e:
-            raise CommandError(f"{command}: payload: not JSON ({e})") from None
-    if not isinstance(data, dict):
-        raise CommandError(f"{command}: payload: expected a JSON object, got "
-                           f"{type(data).__name__}")
-    try:
-        return SCHEMAS[command].model_validate(data)
-    except ValidationError as e:
-        parts = []
-        for err in e.errors():
-            loc = ".".join(str(x) for x in err["loc"]) or "payload"
-            parts.append(f"{loc}: {err['msg']}")
-        raise CommandError(f"{command}: " + "; ".join(parts)) from None
-
-
-def _outcome(ret: Any) -> tuple[bool, Any]:
-    if isinstance(ret, tuple) and len(ret) == 2 and isinstance(ret[0], bool):
-        return ret
-    return True, ret
-
-
 class ZenohBridge:
     """Telemetry/setpoint publisher, command queryables and liveliness token of one rig."""
 
     def __init__(self, session_config: zenoh.Config, rig: str, port, handler, *,
-                 telemetry_hz: float = 50.0, setpoint_hz: float = 100.0):
+                 telemetry_hz: float = 50.0, setpoint_hz: float = 100.0,
+                 commands: Commands | None = None):
+        """handler: the daemon (``commands.Handler``, also ``rt_stats`` if it has one);
+        commands: the daemon's shared ``Commands`` (one is made around handler if None)."""
         for name, hz in (("telemetry_hz", telemetry_hz), ("setpoint_hz", setpoint_hz)):
             if not (isinstance(hz, (int, float)) and math.isfinite(hz) and 0 < hz <= 10_000):
                 raise ValueError(f"{name}: {hz!r} must be in (0, 10000] Hz")
@@ -203,9 +83,8 @@ class ZenohBridge:
         self._token = None
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
-        self._cmd_lock = threading.Lock()
+        self.commands = commands if commands is not None else Commands(handler)
         self._stats_lock = threading.Lock()
-        self._cmd_stats = {c: {"accepted": 0, "rejected": 0, "failed": 0} for c in COMMANDS}
         self._published = {k: 0 for k in ("state", "contact", "rt", "setpoints")}
         self._errors = {k: 0 for k in ("read_outputs", "read_rig", "rt_stats", "publish",
                                         "reply", "close")}
@@ -291,14 +170,10 @@ class ZenohBridge:
         """Per-command ``accepted`` (dispatched, handler ok), ``rejected`` (malformed payload
         or refused by the lifecycle rule) and ``failed`` (handler returned not ok or raised);
         publications per stream; errors by kind and the last one."""
+        cmds = self.commands.stats("zenoh")
         with self._stats_lock:
-            return {"commands": {c: dict(v) for c, v in self._cmd_stats.items()},
-                    "published": dict(self._published), "errors": dict(self._errors),
-                    "last_error": self._last_error}
-
-    def _count(self, command: str, kind: str) -> None:
-        with self._stats_lock:
-            self._cmd_stats[command][kind] += 1
+            return {"commands": cmds, "published": dict(self._published),
+                    "errors": dict(self._errors), "last_error": self._last_error}
 
     # -- commands --------------------------------------------------------------------------
     def _callback(self, command: str):
@@ -319,48 +194,7 @@ class ZenohBridge:
 
     def handle(self, command: str, raw: bytes | None) -> dict:
         """Validate and dispatch one command; the reply object (also usable without zenoh)."""
-        if command not in SCHEMAS:
-            return {"ok": False, "error": f"command: unknown {command!r}"}
-        try:
-            cmd = parse_payload(command, raw)
-        except CommandError as e:
-            self._count(command, "rejected")
-            return {"ok": False, "error": str(e)}
-        with self._cmd_lock:
-            try:
-                if command in MODEL_CHANGING:
-                    state = self._state()
-                    if state == "running":
-                        self._count(command, "rejected")
-                        return {"ok": False, "error": f"{command}: refused while the "
-                                "simulation is running (stop it first)"}
-                ok, result = self._dispatch(command, cmd)
-            except Exception as e:
-                self._count(command, "failed")
-                return {"ok": False, "error": f"{command}: handler error: {e}"}
-        if ok:
-            self._count(command, "accepted")
-            return {"ok": True, "result": clean(result)}
-        self._count(command, "failed")
-        return {"ok": False, "error": f"{command}: {result}"}
-
-    def _state(self) -> Any:
-        ok, st = _outcome(self.handler.status())
-        if not ok or not isinstance(st, dict):
-            raise RuntimeError(f"status() gave no state ({st!r})")
-        return st.get("state")
-
-    def _dispatch(self, command: str, cmd: _Cmd) -> tuple[bool, Any]:
-        h = self.handler
-        if command == "start":
-            return _outcome(h.start())
-        if command == "stop":
-            return _outcome(h.stop())
-        if command == "status":
-            return _outcome(h.status())
-        if command == "scenario":
-            return _outcome(h.scenario(cmd.name))
-        return _outcome(h.set_adhesion(cmd.mu, cmd.from_m, cmd.to_m))
+        return self.commands.handle(command, raw, via="zenoh")
 
     # -- publishing ------------------------------------------------------------------------
     def state_message(self, out: dict[str, float]) -> dict:

@@ -100,10 +100,12 @@ class Bridges:
     """Start, watch and stop the bridge processes and threads of one daemon."""
 
     def __init__(self, can: CanCfg, ecu: EcuCfg, zen: ZenohCfg, rig: str, n_axles: int,
-                 io_spec: dict, workdir: Path, handler, port):
+                 io_spec: dict, workdir: Path, handler, port, commands=None):
+        """commands: the daemon's shared ``hil_bridge.commands.Commands`` (the zenoh
+        bridge's; one around handler if None)."""
         self.can, self.ecu, self.zen, self.rig = can, ecu, zen, rig
         self.n_axles, self.io_spec, self.workdir = n_axles, io_spec, Path(workdir)
-        self.handler, self.port = handler, port
+        self.handler, self.port, self.commands = handler, port, commands
         self.server = self.bridge = self.ecu_proc = self.traction_proc = self.zenoh = None
         self.results: dict = {}
         self.pipes: dict[int, Pipes] = {}  # by pid
@@ -145,7 +147,8 @@ class Bridges:
         if self.zen.enabled:
             self.zenoh = ZenohBridge(local_config(self.zen.listen_port), self.rig, self.port,
                                      self.handler, telemetry_hz=self.zen.telemetry_hz,
-                                     setpoint_hz=self.zen.setpoint_hz)
+                                     setpoint_hz=self.zen.setpoint_hz,
+                                     commands=self.commands)
             self.zenoh.start()
 
     def _await_ready(self, proc: subprocess.Popen, what: str) -> None:

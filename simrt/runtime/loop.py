@@ -302,6 +302,7 @@ class Loop:
     ctl: shm.Segment | None = field(default=None, init=False, repr=False)
     io: shm.Segment | None = field(default=None, init=False, repr=False)
     iolock: shm.Segment | None = field(default=None, init=False, repr=False)
+    clk: shm.Segment | None = field(default=None, init=False, repr=False)  # rts, hc, hl
     port: IoPort | None = field(default=None, init=False, repr=False)
     pool: Pool | None = field(default=None, init=False, repr=False)
     clock: Clock | None = field(default=None, init=False, repr=False)
@@ -362,7 +363,12 @@ class Loop:
         self.pool = Pool(self.layout, self.model.M, self.data, self.ctl, nw, self.realtime)
         dt = self.model.settings["dt"]
         pol = self.layout.policy
-        rts = np.zeros(len(F.RT_FIELDS), dtype=np.int64)
+        # the counters and histograms in one shared segment: the supervisor's live view
+        # reads them while the loop runs (clock_spec); copied out at the close
+        n_rt = len(F.RT_FIELDS)
+        self.clk = shm.Segment.create("clock", n_rt + 2 * F.RT_BINS, np.int64)
+        words = self.clk.array
+        rts = words[:n_rt]
         rts[F.RT_PERIOD_NS] = round(dt * 1e9) if self.realtime else 0
         rts[F.RT_SPIN_NS] = round(self.layout.realtime.spin_us * 1e3)
         tmo = pol.loss_timeout_periods * dt if self.realtime else pol.afap_loss_timeout_s
@@ -372,8 +378,7 @@ class Loop:
         rts[F.RT_LOSS_STOP] = int(pol.worker_loss == "safe-stop")
         rts[F.RT_DERAIL_STOP] = int(self.derail_stop)
         self.clock = Clock(self.ctl.array, self.pool.owner, rts,
-                           np.zeros(F.RT_BINS, dtype=np.int64),
-                           np.zeros(F.RT_BINS, dtype=np.int64))
+                           words[n_rt:n_rt + F.RT_BINS], words[n_rt + F.RT_BINS:])
         try:
             self.pool.start()
         except Exception:
@@ -469,6 +474,11 @@ class Loop:
         out = np.array(list(self.port.read_outputs(1_000_000).values()))
         return float(out[0]), int(out[1]), out[2:]
 
+    def clock_spec(self) -> dict:
+        """What a reader of the RT counters needs (``clock_words``): the segment's name
+        and length; RT_FIELDS, then the compute and lateness histograms (RT_BINS each)."""
+        return {"clock": self.clk.name, "clock_words": self.clk.array.shape[0]}
+
     def io_spec(self) -> dict:
         """What a bridge needs to attach the snapshots (``IoPort.attach``)."""
         return {"io": self.io.name, "io_words": self.io.array.shape[0],
@@ -556,7 +566,10 @@ class Loop:
         if self.pool is not None:
             self.pool.close()
             self.pool = None
-        for name in ("data", "ctl", "io", "iolock"):
+        if self.clock is not None:  # the counters outlive the segment (stats after close)
+            c = self.clock
+            self.clock = c._replace(rts=c.rts.copy(), hc=c.hc.copy(), hl=c.hl.copy())
+        for name in ("data", "ctl", "io", "iolock", "clk"):
             seg = getattr(self, name)
             if seg is not None and seg.array is not None:
                 seg.close()

@@ -25,12 +25,14 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import Field, model_validator
 
+from hil_bridge.commands import Commands
 from simrt.config import ROOT, ConfigError, Strict, read_toml, resolve, validate
 from simrt.core import fields as F
 from simrt.record.session import Client, Session
 from simrt.runtime import shm, stale
 from simrt.runtime.bridges import Bridges, CanCfg, EcuCfg, ZenohCfg
 from simrt.runtime.io import IoPort, Lifecycle
+from simrt.runtime.live import FoxgloveCfg, LiveServer, Source
 from simrt.runtime.loop import Loop, reason
 from simrt.runtime.notify import Notifier, Watchdog
 from simrt.runtime.workers import host_layout, layout_path, load_layout
@@ -98,6 +100,7 @@ class RigCfg(Strict):
     can: CanCfg = CanCfg()
     ecu: EcuCfg = EcuCfg()
     zenoh: ZenohCfg = ZenohCfg()
+    foxglove: FoxgloveCfg = FoxgloveCfg()
 
     @model_validator(mode="after")
     def _ecus_need_can(self):
@@ -150,7 +153,8 @@ def _loop_main(cfg_json, sha, session_spec, queue, sup_name, conn):
     loop = Loop(model, d, lay, realtime=cfg.mode == "realtime", session=client,
                 tel_dec=dec, rig_safe=cfg.safe.values(), derail_stop=True)
     loop.arm()
-    conn.send({"io": loop.io_spec(), "ctl": loop.ctl.name, "n_ctl": loop.ctl.array.shape[0],
+    conn.send({"io": loop.io_spec(), **loop.clock_spec(), "ctl": loop.ctl.name,
+               "n_ctl": loop.ctl.array.shape[0],
                "data": loop.data.name, "n_data": loop.d.shape[0],
                "step_at": int(model.adr[F.A_STEP]), "stats": loop.stats()})
     sup[F.SUP_STATE] = Lifecycle.ARMED
@@ -208,6 +212,8 @@ class Supervisor:
         self._arming = True  # until the (re-)armed loop's words are attached
         self._start_queued = False  # a start that came while (re-)arming
         self.bridges: Bridges | None = None  # while a run's bridges are up
+        self.commands = Commands(self)  # behind the zenoh commands and the Foxglove services
+        self.live: LiveServer | None = None  # the Foxglove live view, across re-arms
 
     def _on_term(self, signum, frame):
         self._term = True
@@ -221,14 +227,39 @@ class Supervisor:
             self.summary["stale_segments_removed"] = [s["name"] for s in removed]
             print(f"simrt: removed {len(removed)} stale segment(s) of killed runs from "
                   f"{shm.SHM_DIR}", file=sys.stderr)
-        while True:
-            self._rearm = None
-            code = self._run_once()
-            if self._rearm is None or code != EXIT_OK:
-                return code
-            self.summary.setdefault("rearms", []).append(self.summary.get("recording_path"))
-            self.cfg = self._rearm
-            self._arming = True
+        self._start_live()
+        try:
+            while True:
+                self._rearm = None
+                code = self._run_once()
+                if self._rearm is None or code != EXIT_OK:
+                    return code
+                self.summary.setdefault("rearms", []).append(
+                    self.summary.get("recording_path"))
+                self.cfg = self._rearm
+                self._arming = True
+        finally:
+            if self.live is not None:
+                self.live.close()
+                self.summary["foxglove"] = self.live.stats()
+                self.live = None
+
+    def _start_live(self) -> None:
+        """The Foxglove live view, if configured. It is not part of the rig's safety: a
+        server that cannot start (its port taken) is reported and the daemon goes on."""
+        fc = self.cfg.foxglove
+        if not fc.enabled:
+            return
+        try:
+            self.live = LiveServer(fc, self.cfg.name, self.commands, self.status).start()
+        except Exception as e:
+            self.live = None
+            msg = f"[foxglove] {fc.host}:{fc.port}: the live view did not start: {e}"
+            self.summary["foxglove"] = {"error": msg}
+            print(f"simrt: {msg}", file=sys.stderr)
+            return
+        print(f"simrt: Foxglove live view on ws://{fc.host}:{self.live.port}",
+              file=sys.stderr)
 
     def _run_once(self) -> int:
         cfg = self.cfg
@@ -256,7 +287,7 @@ class Supervisor:
             cfg.model_dump_json(), sha, session.spec() if session else None,
             session.queue if session else None, sup_seg.name, child))
         old = {s: signal.signal(s, self._on_term) for s in (signal.SIGTERM, signal.SIGINT)}
-        code, port, data, stats, why = EXIT_OK, None, None, {}, ""
+        code, port, data, clock, stats, why = EXIT_OK, None, None, None, {}, ""
         try:
             proc.start()
             self.notifier.status("arming: building the model, starting contact workers")
@@ -274,11 +305,14 @@ class Supervisor:
             port = IoPort.attach(hello["io"])
             ctl = shm.Segment.attach(hello["ctl"], hello["n_ctl"], np.int64)
             data = shm.Segment.attach(hello["data"], hello["n_data"], np.float64)
+            clock = shm.Segment.attach(hello["clock"], hello["clock_words"], np.int64)
+            if self.live is not None:
+                self.live.attach(Source(model, data.array, port, clock.array))
             self._sup, self._ctl = sup, ctl.array
             self._arming = False
             self._tmp = tempfile.TemporaryDirectory(prefix="simrt-daemon-")
             bridges = Bridges(cfg.can, cfg.ecu, cfg.zenoh, cfg.name, port.n_axles, hello["io"],
-                              Path(self._tmp.name), self, port)
+                              Path(self._tmp.name), self, port, self.commands)
             self.bridges = bridges
             bridges.start()
             self.notifier.ready(f"armed: {cfg.name} on layout {cfg.layout}")
@@ -318,9 +352,13 @@ class Supervisor:
             for s, h in old.items():
                 signal.signal(s, h)
             sup_state = _state(sup)
+            if self.live is not None and data is not None:
+                self.live.detach(why or sup_state)
             sup_seg.close()
             if data is not None:
                 data.close()
+            if clock is not None:
+                clock.close()
         self.summary.update(exit_code=code, reason=why, loop_state=sup_state,
                             recording_path=str(rec_path) if rec_path else None,
                             rt=stats.get("stats", {}), events=stats.get("events", []))
