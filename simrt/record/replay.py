@@ -28,6 +28,40 @@ def _bits(x: float) -> int:
     return int(np.float64(x).view(np.int64))
 
 
+def files_changed(rec, meta: dict) -> str | None:
+    """Why the model cannot be rebuilt as recorded (an attachment missing or wrong, a file
+    changed since), or None."""
+    for name, path_now in run_files(meta).items():  # every file the model is built from
+        att = rec.attachments.get(name)
+        if att is None:
+            return f"attachment {name} missing"
+        if not att.ok:
+            return f"attachment {name}: its hash does not match the recorded one"
+        now = hashlib.sha256(Path(path_now).read_bytes()).hexdigest()
+        if now != att.sha256:
+            return (f"{path_now} changed since the recording (sha256 {now[:12]} vs recorded "
+                    f"{att.sha256[:12]})")
+    return None
+
+
+def input_index(model) -> dict[str, int]:
+    """Data index of every input by its recorded name."""
+    at = model.layout.blocks["in_axle"].offset
+    return {n: at + k for k, n in enumerate(input_names(model.M.wheelsets.shape[0]))}
+
+
+def advance(model, d, cur: int, target: int, inputs: dict) -> int:
+    """Step d from step cur to target, each recorded input applied from the step after the
+    one it was recorded at (inputs: step -> [(Data index, value)]); returns target."""
+    while cur < target:  # inputs at step s hold from the start of step s + 1
+        for k, v in inputs.get(cur, ()):
+            d[k] = v
+        nxt = min([target] + [s for s in inputs if cur < s < target])
+        run_steps(model.M, d, nxt - cur)
+        cur = nxt
+    return cur
+
+
 def replay(path) -> dict:
     """The verification report: ok, counts, the first difference (step, topic, field)."""
     rec = read(path)
@@ -37,21 +71,11 @@ def replay(path) -> dict:
     if meta is None:
         rep["notes"].append("no run metadata: not a simrt run recording")
         return rep
-    files = run_files(meta)
-    for name, path_now in files.items():  # every file the model is built from, unchanged
-        att = rec.attachments.get(name)
-        if att is None:
-            rep["notes"].append(f"attachment {name} missing")
-            return rep
-        if not att.ok:
-            rep["notes"].append(f"attachment {name}: its hash does not match the recorded one")
-            return rep
-        now = hashlib.sha256(Path(path_now).read_bytes()).hexdigest()
-        if now != att.sha256:
-            rep["notes"].append(f"{path_now} changed since the recording (sha256 {now[:12]} "
-                                f"vs recorded {att.sha256[:12]})")
-            return rep
-    rep["files_checked"] = len(files)
+    why = files_changed(rec, meta)
+    if why:
+        rep["notes"].append(why)
+        return rep
+    rep["files_checked"] = len(run_files(meta))
     model, d = from_run(meta)
     if model.sha256(d) != meta.get("initial_sha256"):
         rep["first_difference"] = {"step": int(d[model.adr[F.A_STEP]]), "topic": "initial state",
@@ -59,8 +83,7 @@ def replay(path) -> dict:
         return rep
     idx, where = traces.index(model)
     col = dict(zip(traces.names(where), idx.tolist(), strict=True))
-    in_at = model.layout.blocks["in_axle"].offset
-    in_idx = {n: in_at + k for k, n in enumerate(input_names(model.M.wheelsets.shape[0]))}
+    in_idx = input_index(model)
     inputs, states, keys = defaultdict(list), {}, {}
     for m in rec.messages(["/simrt/inputs", "/simrt/state", "/simrt/keyframe"]):
         topic, msg = m.topic, m.data
@@ -78,12 +101,7 @@ def replay(path) -> dict:
     cur = int(d[model.adr[F.A_STEP]])
     marks = sorted(set(states) | set(keys) | {s for s in inputs if s >= cur})
     for target in marks:
-        while cur < target:  # inputs at step s hold from the start of step s + 1
-            for k, v in inputs.get(cur, ()):
-                d[k] = v
-            nxt = min([target] + [s for s in inputs if cur < s < target])
-            run_steps(model.M, d, nxt - cur)
-            cur = nxt
+        cur = advance(model, d, cur, target, inputs)
         if target in keys:
             rep["compared"]["keyframe"] += 1
             if hashlib.sha256(np.ascontiguousarray(d, "<f8").tobytes()).hexdigest() \

@@ -181,6 +181,31 @@ class Recorder:
         self._channels[topic] = cid
         return cid
 
+    def raw_channel(self, topic: str, message_encoding: str, schema_name: str,
+                    schema_encoding: str, schema_data: bytes, *,
+                    metadata: dict[str, str] | None = None) -> int:
+        """A channel of any encoding (e.g. ``protobuf`` with a descriptor set, or one copied
+        from another file); returns its id. A topic registered twice returns the same id."""
+        if topic in self._channels:
+            return self._channels[topic]
+        key = (schema_name, bytes(schema_data))
+        if key == ("", b""):
+            self._schemas[key] = 0  # a channel without a schema
+        if key not in self._schemas:
+            self._schemas[key] = self._w.register_schema(schema_name, schema_encoding,
+                                                         bytes(schema_data))
+        cid = self._w.register_channel(topic, message_encoding, self._schemas[key],
+                                       metadata=dict(metadata or {}))
+        self._channels[topic] = cid
+        return cid
+
+    def write_raw(self, channel_id: int, log_time_ns: int, publish_time_ns: int,
+                  data: bytes, sequence: int) -> None:
+        """One message whose bytes are already encoded."""
+        self._w.add_message(channel_id=channel_id, log_time=int(log_time_ns), data=bytes(data),
+                            publish_time=int(publish_time_ns), sequence=sequence & 0xFFFFFFFF)
+        self.messages_written += 1
+
     def write(self, channel_id: int, log_time_ns: int, publish_time_ns: int | None,
               obj: Any, sequence: int | None = None) -> int:
         """One message: ``obj`` encoded as JSON (``codec.encode``). Returns its size in bytes.

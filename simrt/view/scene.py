@@ -8,12 +8,12 @@ and outputs, and builds:
   rails (the rail-profile origins of the wheel/rail pair, canted) and the sleepers (every
   ``sleeper_m``) as line lists, from ``behind_m`` behind to ``ahead_m`` ahead of the vehicle;
   sent again whenever the vehicle has moved a quarter of ``behind_m`` (``track_due``);
-- ``bodies(d, t_ns)``: ``foxglove.SceneUpdate`` with one entity per body (carbody and bogie
-  frames as boxes, wheelsets as two wheels and an axle) and ``contact.<wheel>`` entities:
-  a sphere at each patch, an arrow for the wheel's Q (vertical, up into the wheel) and one
-  for its Y (lateral, toward the field side when Y > 0), ``force_m_per_n`` long per newton,
-  coloured by the adhesion use of the wheel's most used patch, |T| / (mu N): green 0,
-  yellow 0.5, red 1 (saturated: sliding);
+- ``bodies_update(d, t_ns)``: ``foxglove.SceneUpdate`` with one entity per body (carbody,
+  bogie frames and rig frames as boxes, wheelsets as two wheels and an axle) and
+  ``contact.<wheel>`` entities: a sphere at each patch, an arrow for the wheel's Q
+  (vertical, up into the wheel) and one for its Y (lateral, toward the field side when
+  Y > 0), ``force_m_per_n`` long per newton, coloured by the adhesion use of the wheel's
+  most used patch, |T| / (mu N): green 0, yellow 0.5, red 1 (saturated: sliding);
 - ``transforms(d, t_ns)``: ``foxglove.FrameTransforms``, ``world`` -> each body by name, so
   that a 3D panel can follow the carbody.
 
@@ -168,6 +168,8 @@ class Scene:
                 near = np.abs(xw - x[b])
                 half = near[near < 2.5].max() if (near < 2.5).any() else 1.25
                 self.size[b] = (2 * half + 2 * self.r0, lk.bogie_width_m, lk.bogie_height_m)
+            elif kind[b] == F.B_KIND_FRAME:  # a rig or reference frame: a thin plate
+                self.size[b] = (2 * self.r0 + 0.4, 2 * self.b + 0.4, 0.08)
 
     def _row(self, s: np.ndarray) -> dict[str, np.ndarray]:
         """Centreline x, y, heading and cant at arc lengths s (the table, linear in s)."""
@@ -254,10 +256,11 @@ class Scene:
         for b, (p, q) in enumerate(poses):
             kind = self.bodies[b, F.B_KIND]
             name = self.names[b]
-            if kind in (F.B_KIND_CARBODY, F.B_KIND_BOGIE):
+            if kind in (F.B_KIND_CARBODY, F.B_KIND_BOGIE, F.B_KIND_FRAME):
                 lx, wy, hz = self.size[b]
-                col = (_color(0.8, 0.8, 0.85, 0.35) if kind == F.B_KIND_CARBODY
-                       else _color(0.15, 0.3, 0.6, 0.9))
+                col = {F.B_KIND_CARBODY: _color(0.8, 0.8, 0.85, 0.35),
+                       F.B_KIND_BOGIE: _color(0.15, 0.3, 0.6, 0.9),
+                       F.B_KIND_FRAME: _color(0.5, 0.5, 0.5, 0.25)}[kind]
                 ents.append(SceneEntity(timestamp=ts, frame_id=WORLD, id=name, cubes=[
                     CubePrimitive(pose=_pose(p, q), size=Vector3(x=lx, y=wy, z=hz),
                                   color=col)]))
