@@ -18,12 +18,23 @@ import re
 import time
 from pathlib import Path
 
-import pyarrow as pa
-import pyarrow.parquet as pq
+from distributed import Client, LocalCluster, as_completed
+from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
 
 from simrt.config import ROOT
+from simrt.studies.kinds import KINDS
+from simrt.studies.report import write_report
 from simrt.studies.spec import Study, StudyError
-from simrt.studies.worker import Warm, cache_env, execute
+from simrt.studies.table import write_table
+from simrt.studies.worker import Warm, cache_env, execute, rss_mb
 
 ADDRESS = re.compile(r"^tcp://[A-Za-z0-9.\-\[\]:]+:\d{1,5}$")
 CONNECT_TIMEOUT_S = 5.0
@@ -37,8 +48,6 @@ def default_out(study: Study) -> Path:
 def open_client(scheduler: str | None, workers: int):
     """A Client on the scheduler at its address, or on a new LocalCluster of workers
     processes; (client, cluster or None). Errors name the address."""
-    from distributed import Client, LocalCluster
-
     if scheduler is not None:
         if not ADDRESS.match(scheduler):
             raise StudyError(f"--scheduler {scheduler}: want tcp://HOST:PORT")
@@ -87,16 +96,6 @@ def done_records(out: Path) -> dict[str, dict]:
 
 
 def _progress():
-    from rich.console import Console
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
-
     return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                     TextColumn("failed {task.fields[failed]}"), TimeElapsedColumn(),
                     TextColumn("ETA"), TimeRemainingColumn(),
@@ -105,8 +104,6 @@ def _progress():
 
 def run_points(study: Study, out: Path, todo: list, client, progress: bool = True) -> list:
     """Submit the points, write each record as it completes; the new records."""
-    from distributed import as_completed
-
     client.register_plugin(Warm(cache_env(), study.spec(todo[0]) if todo else None))
     futures = {client.submit(execute, study.spec(p), str(out), key=f"simrt-{p.run_id}",
                              pure=False): p for p in todo}
@@ -134,22 +131,9 @@ def run_points(study: Study, out: Path, todo: list, client, progress: bool = Tru
     return recs
 
 
-def _column(values: list):
-    """A column of one Arrow type: numbers stay numbers (None -> null), else strings."""
-    if all(v is None or (isinstance(v, bool)) for v in values):
-        return pa.array(values, pa.bool_())
-    if all(v is None or (isinstance(v, int) and not isinstance(v, bool)) for v in values):
-        return pa.array(values, pa.int64())
-    if all(v is None or (isinstance(v, int | float) and not isinstance(v, bool))
-           for v in values):
-        return pa.array([None if v is None else float(v) for v in values], pa.float64())
-    return pa.array([None if v is None else (v if isinstance(v, str) else json.dumps(v))
-                     for v in values], pa.string())
-
-
 def table_rows(study: Study, recs: dict[str, dict]) -> list[dict]:
     """One row per point: its inputs (dotted keys), metrics, status, error, wall time."""
-    metrics = study.cfg.metrics or list(_kind(study).metrics)
+    metrics = study.cfg.metrics or list(KINDS[study.cfg.kind].metrics)
     rows = []
     for p in study.points:
         rec = recs.get(p.run_id, {})
@@ -173,19 +157,6 @@ def _passes(row: dict, rule: dict) -> bool:
     if not isinstance(v, int | float) or (isinstance(v, float) and math.isnan(v)):
         return False
     return ("min" not in rule or v >= rule["min"]) and ("max" not in rule or v <= rule["max"])
-
-
-def _kind(study: Study):
-    from simrt.studies.kinds import KINDS
-
-    return KINDS[study.cfg.kind]
-
-
-def write_table(rows: list[dict], path: Path) -> Path:
-    cols = list(dict.fromkeys(k for r in rows for k in r))
-    table = pa.table({c: _column([r.get(c) for r in rows]) for c in cols})
-    pq.write_table(table, path)
-    return path
 
 
 def run_study(study: Study, out: Path | None = None, scheduler: str | None = None,
@@ -221,14 +192,10 @@ def run_study(study: Study, out: Path | None = None, scheduler: str | None = Non
                "wall_s": round(time.perf_counter() - t0, 3), "out": str(out),
                "table": str(table), "worker_rss_mb": rss}
     if report:
-        from simrt.studies.report import write_report
-
         summary["report"] = str(write_report(study, rows, out))
     _write(out / "summary.json", summary)
     return summary
 
 
 def _worker_rss() -> float:
-    from simrt.studies.worker import rss_mb
-
     return rss_mb()

@@ -16,8 +16,11 @@ from pathlib import Path
 import numpy as np
 
 from simrt.figures import plt, save
+from simrt.studies.ensemble import convergence_plot, ensemble_stats
 from simrt.studies.kinds import KINDS
+from simrt.studies.linear import locus_plot
 from simrt.studies.spec import Study
+from simrt.studies.table import write_table
 
 DEFAULT_METRIC = {"stability_map": "critical_speed_m_s", "linear": "linear_critical_speed_m_s",
                   "ensemble": "YQ_q99_85_abs", "wsp": "stopping_distance_m"}
@@ -83,6 +86,27 @@ def _cell(v) -> str:
     return html.escape(str(v))
 
 
+def html_table(rows: list[dict], out: Path) -> str:
+    """Rows as an HTML table; a row whose status is not ok has class failed, a plot column
+    becomes a link relative to out."""
+    cols = list(dict.fromkeys(k for r in rows for k in r))
+    head = "".join(f"<th>{html.escape(c)}</th>" for c in cols)
+    body = []
+    for r in rows:
+        cls = "failed" if r.get("status", "ok") != "ok" else "ok"
+        cells = []
+        for c in cols:
+            v = r.get(c)
+            if c == "plot" and v:
+                rel = html.escape(os.path.relpath(v, out))
+                cells.append(f'<td><a href="{rel}">plot</a></td>')
+            else:
+                cells.append(f"<td>{_cell(v)}</td>")
+        body.append(f'<tr class="{cls}">{"".join(cells)}</tr>')
+    return (f"<table><thead><tr>{head}</tr></thead><tbody>\n" + "\n".join(body)
+            + "\n</tbody></table>")
+
+
 def write_report(study: Study, rows: list[dict], out: Path) -> Path:
     """out/report.html with its PNGs beside it; the page's path."""
     kind = KINDS[study.cfg.kind]
@@ -92,25 +116,15 @@ def write_report(study: Study, rows: list[dict], out: Path) -> Path:
     p = map_plot(study, rows, metric, out / "map.png")
     if p is not None:
         plots.append(("map", p))
+    extra = ""
     if kind.name == "ensemble" and ok:
-        from simrt.studies.ensemble import convergence_plot
-
-        plots.append(("convergence", convergence_plot(study, ok, out / "convergence.png")))
+        plots.append(("convergence", convergence_plot(study, ok, out / "convergence.png",
+                                                      metric)))
+        stats = ensemble_stats(study, ok)
+        write_table(stats, out / "ensemble.parquet")
+        extra = "<h2>Across the ensemble</h2>" + html_table(stats, out)
     if kind.name == "linear" and ok:
-        from simrt.studies.linear import locus_plot
-
         plots.append(("root locus", locus_plot(ok, out, out / "root_locus.png")))
-    cols = [c for c in rows[0] if c not in ("plot",)] if rows else []
-    head = "".join(f"<th>{html.escape(c)}</th>" for c in cols) + "<th>plot</th>"
-    body = []
-    for r in rows:
-        cls = "ok" if r["status"] == "ok" else "failed"
-        cells = "".join(f"<td>{_cell(r.get(c))}</td>" for c in cols)
-        link = ""
-        if r.get("plot"):
-            rel = os.path.relpath(r["plot"], out)
-            link = f'<a href="{html.escape(rel)}">plot</a>'
-        body.append(f'<tr class="{cls}">{cells}<td>{link}</td></tr>')
     figs = "".join(f'<figure><img src="{html.escape(os.path.relpath(p, out))}" '
                    f'alt="{html.escape(n)}"><figcaption>{html.escape(n)}</figcaption></figure>'
                    for n, p in plots)
@@ -131,10 +145,9 @@ img {{ max-width: 900px; }}
 <p>{len(rows)} points, {n_fail} failed; study file {html.escape(str(study.path))};
 table <code>results.parquet</code>.</p>
 {figs}
+{extra}
 <h2>Runs</h2>
-<table><thead><tr>{head}</tr></thead><tbody>
-{"".join(body)}
-</tbody></table>
+{html_table(rows, out)}
 </body></html>
 """
     path = out / "report.html"

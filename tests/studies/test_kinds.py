@@ -1,0 +1,90 @@
+"""The study kinds run in-process (no cluster): linear stability cross-checked against
+Klingel and the time domain, an ensemble run's statistics and the convergence measures."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from simrt.config import read_toml
+from simrt.studies import ensemble, linear
+from simrt.studies.kinds import EnsembleParams, LinearParams
+from simrt.studies.model import build_point
+from simrt.studies.stability import cycle_hz
+from simrt.vehicle.model import disturb
+from simrt.vehicle.sim import simulate
+
+ROOT = Path(__file__).resolve().parents[2]
+VEH = ROOT / "config" / "vehicles" / "single_wheelset.toml"
+STRAIGHT = ROOT / "tracks" / "straight.toml"
+
+
+def spec(params, track=STRAIGHT, **vehicle):
+    veh = read_toml(VEH)
+    veh["contact"].update(vehicle)
+    return {"kind": "x", "run_id": "test", "index": 0, "vehicle_path": str(VEH),
+            "track_path": str(track), "vehicle": veh, "track": read_toml(track),
+            "run": params.model_dump()}
+
+
+@pytest.mark.parametrize("cone, free", [(0.1, True), (0.05, False), (0.2, False)])
+def test_linear_hunting_is_klingel_at_low_speed(cone, free):
+    # at low speed the hunting mode is the kinematic oscillation: v / Klingel's wavelength
+    p = LinearParams(cone_tan=cone, free_wheelset=free, v_min_m_s=2.0 if free else 1.0,
+                     v_max_m_s=3.0, n_speeds=2)
+    res = linear.run_point(spec(p), None)
+    assert res["residual_max"] < 1e-3
+    assert abs(res["hunting_hz_at_v_min"] / res["klingel_hz_at_v_min"] - 1) < 0.02
+
+
+def test_linear_agrees_with_the_time_domain_on_a_cone():
+    # the suspended wheelset on a 0.1 cone: the linear critical speed separates decaying
+    # from growing small oscillations, at the linear hunting frequency
+    p = LinearParams(cone_tan=0.1, v_min_m_s=2.0, v_max_m_s=8.0, n_speeds=13)
+    sw = linear.sweep(spec(p))
+    v = np.array(sw["speeds"])
+    re = np.array([r["hunting"]["re"] for r in sw["rows"]])
+    vc = linear.crossing(v, re)
+    assert 3.0 < vc < 7.0
+    for speed in (vc - 1.0, vc + 1.0):
+        f_lin = float(np.interp(speed, v, [r["hunting"]["f_hz"] for r in sw["rows"]]))
+        m, d = build_point(spec(p), speed)
+        disturb(m, d, 0.5e-3)
+        r = simulate(m, d, 4.0 / f_lin, record_dt=0.01)
+        y = r.ws_y[:, 0]
+        f_td = cycle_hz(r.t, y)
+        assert abs(f_td / f_lin - 1) < 0.03, (speed, f_td, f_lin)
+        first = np.abs(y[r.t < 1.0 / f_lin]).max()
+        last = np.abs(y[r.t > 3.0 / f_lin]).max()
+        assert (last > first) == (speed > vc), (speed, first, last)
+
+
+def test_body_modes_and_hunting_pick():
+    ms = [{"re": -1.0, "im": 5.0, "f_hz": 0.8, "zeta": 0.2, "dof": "carbody.y",
+           "share": {"carbody.y": 0.9, "wheelset1.y": 0.1}},
+          {"re": -0.1, "im": 12.0, "f_hz": 1.9, "zeta": 0.01, "dof": "wheelset1.y",
+           "share": {"wheelset1.y": 0.6, "wheelset1.yaw": 0.3}}]
+    assert linear.hunting(ms)["f_hz"] == 1.9
+    assert linear.body_modes(ms) == {"carbody.y": {"f_hz": 0.8, "zeta": 0.2}}
+    assert linear.crossing(np.array([1.0, 2.0, 3.0]), np.array([-2.0, -1.0, 1.0])) == 2.5
+    assert math.isnan(linear.crossing(np.array([1.0, 2.0]), np.array([-2.0, -1.0])))
+
+
+def test_ensemble_run_statistics():
+    p = EnsembleParams(speed_m_s=6.0, duration_s=3.0, skip_s=0.5, artefacts=False)
+    s = spec(p, ROOT / "tracks" / "straight_b176_low.toml")
+    s["track"]["section"][0]["length_m"] = 100.0
+    s["track"]["irregularities"]["start_m"] = 10.0
+    res = ensemble.run_point(s, None)
+    q = 110e3 / 2  # the frame presses each wheel with half the axle load
+    assert abs(res["Q_N_mean"] / q - 1) < 0.05 and res["Q_N_q99_85_abs"] > q
+    assert 0 < res["YQ_q99_85_abs"] < 0.8 and res["Y_N_std"] > 0
+    assert res["ws_y_q99_85_abs_mm"] > 0.01 and "nan" not in res["sim_status"]
+
+
+def test_running_mean_and_band():
+    x = np.array([1.0, 3.0, 2.0, 2.0])
+    mean, half = ensemble.running(x)
+    assert mean.tolist() == [1.0, 2.0, 2.0, 2.0]
+    assert math.isnan(half[0]) and half[-1] == pytest.approx(1.96 * np.std(x, ddof=1) / 2)
