@@ -48,6 +48,7 @@ def summarise(path, daemon: dict) -> dict:
             "rt": {k: rt.get(k) for k in ("lateness_us", "compute_us", "overruns",
                                           "missed_periods", "degraded", "worker_losses",
                                           "rejoined", "lost_workers", "layout")},
+            "foxglove": daemon.get("foxglove"),
             "mcap": str(path), "slide_slip": SLIDE_SLIP}
 
 

@@ -122,6 +122,14 @@ def hil_job(sc: Scenario, path, out: Path, no_wsp: bool, json_summary: bool) -> 
         console.print(f"RT ({rt['layout']}): lateness p50/p99/p99.9/max "
                       f"{p(rt['lateness_us'])} us, compute {p(rt['compute_us'])} us, "
                       f"{rt['overruns']} overruns" + degraded_text(rt))
+    fox = summ.get("foxglove") or {}
+    if fox.get("error"):
+        console.print(f"live view: {fox['error']}")
+    elif fox:
+        sent = sum(n for k, n in fox["published"].items() if k != "events")
+        console.print(f"live view: ws://{fox['host']}:{fox['port']} ({sent} messages to "
+                      f"clients, {fox['published']['events']} events; layout "
+                      "config/foxglove/rig.json)")
     console.print(f"recording {rec}\nplot and summary in {out}/")
     return code
 

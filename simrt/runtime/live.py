@@ -157,6 +157,7 @@ class LiveServer:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.server = None
+        self.bound_port: int | None = None
         self.published = {k: 0 for k in TOPICS}
         self.errors = {"read": 0, "log": 0, "service": 0}
         self.last_error = ""
@@ -180,6 +181,7 @@ class LiveServer:
             capabilities=[Capability.Services], supported_encodings=["json"],
             services=[self._service(cmd) for cmd in COMMANDS],
             message_backlog_size=self.cfg.backlog)
+        self.bound_port = self.server.port
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name="foxglove-live", daemon=True)
         self._thread.start()
@@ -260,7 +262,7 @@ class LiveServer:
 
     def stats(self) -> dict:
         """Messages logged per channel, errors, the reader's CPU time (s)."""
-        return {"port": self.server.port if self.server else None, "host": self.cfg.host,
+        return {"port": self.bound_port, "host": self.cfg.host,
                 "published": dict(self.published), "errors": dict(self.errors),
                 "last_error": self.last_error, "reader_cpu_s": round(self.cpu_s, 3),
                 "commands": self.commands.stats("foxglove")}

@@ -168,6 +168,9 @@ def test_services_validate_like_the_zenoh_commands(live):
                                      b'{"mu": 0.1, "from_m": 10, "to_m": 20}'),
             "start": await c.call("/simrt/start", b"{}"),
             "while_running": await c.call("/simrt/scenario", b'{"name": "traction"}'),
+            "stop_bad": await c.call("/simrt/stop", b"[1]"),
+            "status_bad": await c.call("/simrt/status", b'{"x": 1}'),
+            "stop": await c.call("/simrt/stop", b""),
         }
         await c.pump(timeout=0.3)
         await c.close()
@@ -180,13 +183,15 @@ def test_services_validate_like_the_zenoh_commands(live):
     assert not out["extra"]["ok"] and "now" in out["extra"]["error"]
     assert out["adhesion"]["ok"] and out["start"]["ok"]
     assert not out["while_running"]["ok"] and "running" in out["while_running"]["error"]
-    assert rig.calls == [("set-adhesion", 0.1, 10.0, 20.0), "start"]
+    assert not out["stop_bad"]["ok"] and "JSON object" in out["stop_bad"]["error"]
+    assert not out["status_bad"]["ok"] and out["stop"] == {"ok": True, "result": "stopping"}
+    assert rig.calls == [("set-adhesion", 0.1, 10.0, 20.0), "start", "stop"]
     st = cmds.stats("foxglove")
     assert st["set-adhesion"] == {"accepted": 1, "rejected": 2, "failed": 0}
     assert st["scenario"]["rejected"] == 2 and cmds.stats("zenoh")["start"]["accepted"] == 0
     logs = [m["message"] for m in c.of(TOPICS["events"])]
     assert not logs  # not subscribed in this client; the server counted them
-    assert srv.published["events"] >= 8
+    assert srv.published["events"] >= 11
 
 
 def test_a_vanished_or_stalled_client_does_not_stop_the_others(live):
@@ -302,6 +307,7 @@ port = {port}
         seen["start"] = await c.call("/simrt/start", b"{}")
         await c.pump(timeout=0.7)
         other.abort()
+        seen["n_at_abort"] = len(c.of(TOPICS["state"]))
         try:
             await c.pump(until=lambda: any("run ended" in m["message"]
                                            for m in c.of(TOPICS["events"])), timeout=20.0)
@@ -322,6 +328,7 @@ port = {port}
     states = c.of(TOPICS["state"])
     assert states and states[-1]["v"] == pytest.approx(10.0, rel=0.02)
     assert max(s["t"] for s in states) > 0.3  # a running loop's outputs
+    assert len(states) > seen["n_at_abort"] + 10  # still served after the other client went
     scene = [e["id"] for s in c.of(TOPICS["scene"]) for e in s.get("entities", [])]
     assert "wheelset" in " ".join(scene) and "contact.0" in scene
     assert sup.summary["foxglove"]["published"]["scene"] > 5

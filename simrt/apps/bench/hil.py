@@ -9,11 +9,19 @@
 - zenoh command round trip: ``status`` queries to a bridge, ms.
 - The loop's lateness without and with the bridges (CAN bridge, reference ECU, zenoh): the
   same rig run twice in one call.
+- The loop's lateness without and with the Foxglove live view serving one client that
+  subscribes to every channel (the same rig, run twice in one call); the messages per second
+  that client received per channel; the CPU share of the server (its reader thread, and the
+  supervisor process that hosts the server, against the run without it).
 """
 
 from __future__ import annotations
 
+import asyncio
+import json
+import resource
 import socket
+import struct
 import tempfile
 import threading
 import time
@@ -21,6 +29,7 @@ from pathlib import Path
 
 import can
 import numpy as np
+import websockets
 
 from hil_bridge.can.bridge import CanBridge
 from hil_bridge.can.codec import Codec
@@ -195,7 +204,8 @@ def loop_with_bridges(seconds: float = 10.0) -> dict:
                 "can": base.can.model_copy(update={"enabled": on}),
                 "ecu": base.ecu.model_copy(update={"wsp": on}),
                 "zenoh": base.zenoh.model_copy(update={"enabled": on,
-                                                       "listen_port": zport})})
+                                                       "listen_port": zport}),
+                "foxglove": base.foxglove.model_copy(update={"enabled": False})})
             sup = Supervisor(cfg, env={}, out=Path(tmp))
             sup.run()
             rt = sup.summary["rt"]
@@ -204,12 +214,108 @@ def loop_with_bridges(seconds: float = 10.0) -> dict:
     return out
 
 
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _subscriber(port: int, counts: dict, stop: threading.Event) -> None:
+    """A Foxglove client (foxglove.sdk.v1) subscribed to every channel, counting per topic
+    messages, bytes, first and last arrival (monotonic s) until ``stop`` or the server goes."""
+    async def go():
+        for _ in range(600):
+            try:
+                ws = await websockets.connect(f"ws://127.0.0.1:{port}", max_size=2**26,
+                                              subprotocols=["foxglove.sdk.v1"],
+                                              close_timeout=0.5)
+                break
+            except OSError:
+                await asyncio.sleep(0.05)
+        else:
+            return
+        topics = {}
+        try:
+            while not stop.is_set():
+                try:
+                    raw = await asyncio.wait_for(ws.recv(), 0.2)
+                except TimeoutError:
+                    continue
+                if isinstance(raw, str):
+                    m = json.loads(raw)
+                    if m.get("op") == "advertise":
+                        subs = [{"id": c["id"], "channelId": c["id"]} for c in m["channels"]]
+                        topics.update({c["id"]: c["topic"] for c in m["channels"]})
+                        await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+                elif raw[0] == 1:
+                    t = topics[struct.unpack_from("<I", raw, 1)[0]]
+                    now = time.monotonic()
+                    n, b, first, _ = counts.get(t, (0, 0, now, now))
+                    counts[t] = (n + 1, b + len(raw), first, now)
+        except websockets.ConnectionClosed:
+            pass
+        finally:
+            await ws.close()
+    asyncio.run(go())
+
+
+def loop_with_live(seconds: float = 10.0) -> dict:
+    """The embedded rig (Manchester wagon, table contact, 2 kHz; CAN off) without and with
+    the Foxglove live view and one client subscribed to everything."""
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        base = load_rig(ROOT / "config" / "rigs" / "embedded.toml")
+        run = base.run.model_copy(update={"duration_s": seconds, "stop_below_m_s": None})
+        for name, on in (("without", False), ("with", True)):
+            port = _free_port()
+            cfg = base.model_copy(update={
+                "run": run, "record": base.record.model_copy(update={"dir": tmp}),
+                "can": base.can.model_copy(update={"enabled": False}),
+                "ecu": base.ecu.model_copy(update={"wsp": False}),
+                "foxglove": base.foxglove.model_copy(update={"enabled": on, "port": port})})
+            counts: dict = {}
+            stop = threading.Event()
+            client = threading.Thread(target=_subscriber, args=(port, counts, stop),
+                                      daemon=True)
+            if on:
+                client.start()
+            sup = Supervisor(cfg, env={}, out=Path(tmp))
+            r0, t0 = resource.getrusage(resource.RUSAGE_SELF), time.monotonic()
+            sup.run()
+            r1, wall = resource.getrusage(resource.RUSAGE_SELF), time.monotonic() - t0
+            stop.set()
+            if on:
+                client.join(5)
+            rt = sup.summary["rt"]
+            res = {"lateness_us": rt.get("lateness_us"), "compute_us": rt.get("compute_us"),
+                   "overruns": rt.get("overruns"), "steps": rt.get("steps"),
+                   "supervisor_cpu_share": round((r1.ru_utime + r1.ru_stime - r0.ru_utime
+                                                  - r0.ru_stime) / wall, 3)}
+            if on:
+                fox = sup.summary.get("foxglove", {})
+                res["server_reader_cpu_share"] = round(fox.get("reader_cpu_s", 0.0) / wall, 3)
+                span = {t: max(c[3] - c[2], 1e-9) for t, c in counts.items()}
+                res["received_per_s"] = {t: round((c[0] - 1) / span[t], 1)
+                                         for t, c in sorted(counts.items()) if c[0] > 1}
+                res["received_kb_per_s"] = {t: round(c[1] / span[t] / 1e3, 1)
+                                            for t, c in sorted(counts.items()) if c[0] > 1}
+                res["published"] = fox.get("published")
+            out[name] = res
+    w, wo = out["with"], out["without"]
+    for q in ("p50", "p99"):
+        a, b = (w["lateness_us"] or {}).get(q), (wo["lateness_us"] or {}).get(q)
+        out[f"lateness_{q}_ratio"] = round(a / b, 2) if a and b else None
+    out["server_cpu_share"] = round(w["supervisor_cpu_share"] - wo["supervisor_cpu_share"], 3)
+    return out
+
+
 def hil(quick: bool = False) -> dict:
     sec = 3.0 if quick else 10.0
     res = {"can_round_trip": can_latency(2.0 if quick else 5.0),
            "can_throughput": can_throughput(1.0 if quick else 3.0),
            "zenoh_command": zenoh_round_trip(50 if quick else 200),
-           "loop_lateness": loop_with_bridges(sec)}
+           "loop_lateness": loop_with_bridges(sec),
+           "live_view": loop_with_live(sec)}
     w, wo = res["loop_lateness"]["with"], res["loop_lateness"]["without"]
     res["goal"] = "the loop's lateness percentiles unchanged (within noise) with the bridges"
     res["lateness_p50_ratio"] = (round(w["lateness_us"]["p50"] / wo["lateness_us"]["p50"], 2)
