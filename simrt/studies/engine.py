@@ -102,9 +102,17 @@ def _progress():
                     console=Console(stderr=True), transient=False)
 
 
-def run_points(study: Study, out: Path, todo: list, client, progress: bool = True) -> list:
+def warm_workers(client, study: Study, point) -> None:
+    """The warm-up plugin on every worker (and those that join later): the driver's cache
+    environment, the point's model built and stepped (returns once they have run it)."""
+    client.register_plugin(Warm(cache_env(), study.spec(point) if point else None))
+
+
+def run_points(study: Study, out: Path, todo: list, client, progress: bool = True,
+               warm: bool = True) -> list:
     """Submit the points, write each record as it completes; the new records."""
-    client.register_plugin(Warm(cache_env(), study.spec(todo[0]) if todo else None))
+    if warm:
+        warm_workers(client, study, todo[0] if todo else None)
     futures = {client.submit(execute, study.spec(p), str(out), key=f"simrt-{p.run_id}",
                              pure=False): p for p in todo}
     recs, failed = [], 0

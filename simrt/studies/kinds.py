@@ -84,7 +84,7 @@ class WspParams(Common):
     speed_kmh: Pos = 120.0
     brake_bar: Annotated[float, Field(gt=0, le=10)] = 5.0
     adh_mu_low: Annotated[float, Field(gt=0, le=1)] = 0.05
-    adh_e_rec_j: NonNeg = 0.0
+    adh_e_rec_j: NonNeg = 0.0  # 0: no recovery
     zone_from_m: NonNeg = 20.0
     zone_length_m: Pos = 200.0
     duration_s: Pos = 120.0

@@ -88,3 +88,22 @@ def test_running_mean_and_band():
     mean, half = ensemble.running(x)
     assert mean.tolist() == [1.0, 2.0, 2.0, 2.0]
     assert math.isnan(half[0]) and half[-1] == pytest.approx(1.96 * np.std(x, ddof=1) / 2)
+
+
+def test_wsp_case_against_dry_rail_and_ideal():
+    from simrt.studies import wsp
+    from simrt.studies.kinds import WspParams
+
+    veh_path = ROOT / "config" / "vehicles" / "manchester_vehicle1.toml"
+    veh = read_toml(veh_path)
+    veh["contact"]["mu0"] = 0.2
+    p = WspParams(speed_kmh=40.0, zone_from_m=10.0, zone_length_m=60.0, adh_mu_low=0.25,
+                  artefacts=False)
+    s = {"kind": "wsp", "run_id": "test", "index": 0, "vehicle_path": str(veh_path),
+         "track_path": str(STRAIGHT), "vehicle": veh, "track": read_toml(STRAIGHT),
+         "run": p.model_dump()}
+    res = wsp.run_point(s, None)
+    assert res["stopped"] and res["extension_vs_dry_pct"] > 5.0
+    assert res["dry_stopping_distance_m"] < res["ideal_stopping_distance_m"]
+    assert abs(res["extension_vs_ideal_pct"]) < 25.0  # the WSP uses most of the adhesion
+    assert res["vent_time_s"] > 0 and res["air_use_proxy"] > 0 and res["max_slip"] < 0.5

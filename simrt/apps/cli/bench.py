@@ -8,7 +8,7 @@ from simrt.apps.cli._common import dump, number
 def add_subparser(sub) -> None:
     be = sub.add_parser("bench", help="benchmarks (timings), JSON")
     be.add_argument("what", choices=["geometry", "contact", "step", "rt", "record",
-                                     "hil"])
+                                     "hil", "study"])
     be.add_argument("--json", action="store_true")
     be.add_argument("--quick", action="store_true", help="fewer repetitions")
     be.add_argument("--duration", type=number("s", 0, lo_open=True),
@@ -17,9 +17,14 @@ def add_subparser(sub) -> None:
 
 
 def cmd_bench(a) -> int:
-    from simrt.apps import bench
+    if a.what == "study":  # the study engine on Dask (simrt.apps.bench.study)
+        from simrt.apps.bench import study
 
-    res = bench.run(a.what, quick=a.quick, duration=a.duration)
+        res = study.run(quick=a.quick)
+    else:
+        from simrt.apps import bench
+
+        res = bench.run(a.what, quick=a.quick, duration=a.duration)
     if a.json:
         dump(res)
     else:
