@@ -30,6 +30,7 @@ SKIP = (".pitch", ".brake_pressure", ".energy_left", ".energy_right")
 STEP_POS, STEP_RATE = 2e-4, 0.02  # Newton's trust region (m or rad; relative)
 STEADY_TOL = 1e-3  # largest |xdot| (m/s, rad/s, m/s2, rad/s2) accepted as steady (a free
 # wheelset has no longitudinal restraint against its creep forces: it drifts slowly)
+HUNT_SHARE = 0.5  # wheelset lateral + yaw share of a hunting mode's eigenvector
 NEUTRAL = 1e-3  # |eigenvalue| (1/s) below which a mode counts as neutral (left out)
 
 
@@ -113,23 +114,23 @@ def modes(jac: np.ndarray, names: list[str]) -> list[dict]:
         v = np.abs(vec[pos, k])
         share = v / v.sum() if v.sum() > 0 else v
         top = int(np.argmax(share))
+        lateral = sum(float(share[i]) for i in range(len(pos))
+                      if names[pos[i]].startswith("wheelset")
+                      and names[pos[i]].endswith((".y", ".yaw")))
         out.append({"re": float(lk.real), "im": float(lk.imag),
                     "f_hz": float(abs(lk.imag) / (2 * math.pi)),
                     "zeta": float(-lk.real / abs(lk)), "dof": names[pos[top]],
+                    "ws_lateral_share": lateral,
                     "share": {names[pos[i]]: float(share[i]) for i in np.argsort(share)[::-1][:4]}})
     return out
 
 
 def hunting(ms: list[dict]) -> dict | None:
-    """The hunting mode: the oscillatory mode with the largest wheelset lateral + yaw share."""
-    osc = [m for m in ms if m["im"] > 1e-6]
-    if not osc:
-        return None
-
-    def ws_share(m):
-        return sum(s for n, s in m["share"].items()
-                   if n.startswith("wheelset") and n.endswith((".y", ".yaw")))
-    return max(osc, key=ws_share)
+    """The hunting mode: of the oscillatory modes in which the wheelsets' lateral and yaw
+    motion has at least HUNT_SHARE of the eigenvector's position part, the least damped
+    (largest real part), the one that goes unstable; None without one."""
+    osc = [m for m in ms if m["im"] > 1e-6 and m["ws_lateral_share"] >= HUNT_SHARE]
+    return max(osc, key=lambda m: m["re"]) if osc else None
 
 
 def body_modes(ms: list[dict]) -> dict[str, dict]:
@@ -199,7 +200,10 @@ def run_point(spec: dict, out: Path | None) -> dict:
            else float("nan"),
            "klingel_hz_at_v_min": klingel_hz(sw["veh"], float(v[0]), p["cone_tan"])
            if p.get("cone_tan") else float("nan"),
-           "residual_max": max(r["residual"] for r in rows)}
+           "residual_max": max(r["residual"] for r in rows),
+           "body_modes_at_v_min": json.dumps({k: {"f_hz": round(b["f_hz"], 3),
+                                                  "zeta": round(b["zeta"], 3)}
+                                              for k, b in rows[0]["body"].items()})}
     if out is not None:
         keep = {"speeds": sw["speeds"], "states": sw["states"],
                 "rows": [{k: r[k] for k in ("v", "modes", "hunting", "body", "residual")}

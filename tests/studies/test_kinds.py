@@ -62,11 +62,18 @@ def test_linear_agrees_with_the_time_domain_on_a_cone():
 
 def test_body_modes_and_hunting_pick():
     ms = [{"re": -1.0, "im": 5.0, "f_hz": 0.8, "zeta": 0.2, "dof": "carbody.y",
-           "share": {"carbody.y": 0.9, "wheelset1.y": 0.1}},
-          {"re": -0.1, "im": 12.0, "f_hz": 1.9, "zeta": 0.01, "dof": "wheelset1.y",
-           "share": {"wheelset1.y": 0.6, "wheelset1.yaw": 0.3}}]
+           "ws_lateral_share": 0.1},
+          {"re": -90.0, "im": 200.0, "f_hz": 31.8, "zeta": 0.4, "dof": "wheelset1.yaw",
+           "ws_lateral_share": 0.9},
+          {"re": -0.1, "im": 12.0, "f_hz": 1.9, "zeta": 0.01, "dof": "bogie1.y",
+           "ws_lateral_share": 0.6},
+          {"re": 0.5, "im": 4.0, "f_hz": 0.6, "zeta": -0.1, "dof": "carbody.yaw",
+           "ws_lateral_share": 0.3}]
     assert linear.hunting(ms)["f_hz"] == 1.9
-    assert linear.body_modes(ms) == {"carbody.y": {"f_hz": 0.8, "zeta": 0.2}}
+    # hunting: the least damped mode in which the wheelsets' lateral and yaw motion dominates
+    assert linear.body_modes(ms) == {"carbody.yaw": {"f_hz": 0.6, "zeta": -0.1},
+                                     "carbody.y": {"f_hz": 0.8, "zeta": 0.2},
+                                     "bogie1.y": {"f_hz": 1.9, "zeta": 0.01}}
     assert linear.crossing(np.array([1.0, 2.0, 3.0]), np.array([-2.0, -1.0, 1.0])) == 2.5
     assert math.isnan(linear.crossing(np.array([1.0, 2.0]), np.array([-2.0, -1.0])))
 
@@ -107,3 +114,17 @@ def test_wsp_case_against_dry_rail_and_ideal():
     assert res["dry_stopping_distance_m"] < res["ideal_stopping_distance_m"]
     assert abs(res["extension_vs_ideal_pct"]) < 25.0  # the WSP uses most of the adhesion
     assert res["vent_time_s"] > 0 and res["air_use_proxy"] > 0 and res["max_slip"] < 0.5
+
+
+def test_linear_manchester_wagon_on_a_cone_against_seed_000():
+    # the wagon on a 0.2 cone (seed 000's frequencies follow tan g_e about 0.2): hunting
+    # at 40 m/s near the seed's 2.5 / 2.6 Hz, linear critical speed within 10 % of 71-73 m/s
+    wagon = ROOT / "config" / "vehicles" / "manchester_vehicle1.toml"
+    p = LinearParams(cone_tan=0.2, v_min_m_s=40.0, v_max_m_s=80.0, n_speeds=5)
+    s = {"kind": "linear", "run_id": "test", "index": 0, "vehicle_path": str(wagon),
+         "track_path": str(STRAIGHT), "vehicle": read_toml(wagon),
+         "track": read_toml(STRAIGHT), "run": p.model_dump()}
+    res = linear.run_point(s, None)
+    assert abs(res["hunting_hz_at_v_min"] / 2.55 - 1) < 0.2
+    assert 0.9 * 71.0 < res["linear_critical_speed_m_s"] < 1.1 * 73.0
+    assert "carbody.y" in res["body_modes_at_v_min"]
