@@ -246,13 +246,15 @@ def locus_plot_one(eigs: dict, path: Path, title: str) -> Path:
     return save(fig, path)
 
 
-def locus_plot(rows: list[dict], out: Path, path: Path) -> Path:
-    """Every successful run's hunting-mode locus together (from runs/<id>/eigs.json)."""
+def locus_plot(rows: list[dict], out: Path, path: Path, keys: list[str]) -> Path:
+    """Every successful run's hunting-mode locus together (from runs/<id>/eigs.json),
+    labelled with its values of keys."""
     fig, ax = plt.subplots(figsize=(9, 5))
     for r in rows:
         f = out / "runs" / r["run_id"] / "eigs.json"
+        label = ", ".join(f"{k} {r[k]}" for k in keys if r.get(k) is not None)
         if f.is_file():
-            _locus(ax, json.loads(f.read_text())["rows"], f"point {r['point']}")
+            _locus(ax, json.loads(f.read_text())["rows"], label or f"point {r['point']}")
     ax.axvline(0, color="k", lw=0.8)
     ax.set(xlabel="real part (1/s)", ylabel="frequency (Hz)",
            title="root locus against speed (hunting joined; other modes grey)")

@@ -124,7 +124,7 @@ def write_report(study: Study, rows: list[dict], out: Path) -> Path:
         write_table(stats, out / "ensemble.parquet")
         extra = "<h2>Across the ensemble</h2>" + html_table(stats, out)
     if kind.name == "linear" and ok:
-        plots.append(("root locus", locus_plot(ok, out, out / "root_locus.png")))
+        plots.append(("root locus", locus_plot(ok, out, out / "root_locus.png", study.keys)))
     figs = "".join(f'<figure><img src="{html.escape(os.path.relpath(p, out))}" '
                    f'alt="{html.escape(n)}"><figcaption>{html.escape(n)}</figcaption></figure>'
                    for n, p in plots)
