@@ -1,7 +1,7 @@
 """The study driver on Dask distributed: cluster, resumable runs, the results table.
 
 Without a scheduler address a ``distributed.LocalCluster`` runs on this machine (worker
-processes with one thread each, loopback only, no dashboard). Each run is keyed by the
+processes with one thread each, loopback only, dashboard off). Each run is keyed by the
 content hash of its inputs (``spec.run_id``); its record is written to
 ``OUT/runs/<run_id>.json`` as soon as it completes, so a study started again runs only the
 points without a record (``retry_failed`` also those that failed). A failing run is recorded
@@ -65,8 +65,11 @@ def open_client(scheduler: str | None, workers: int):
         return client, None
     if workers < 1:
         raise StudyError(f"--workers {workers}: want at least 1")
+    # loopback only; the dashboard off (the scheduler's HTTP server keeps its health
+    # routes, on a free port: no clash with another cluster's 8787)
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           host="127.0.0.1", dashboard_address=None,
+                           host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                           scheduler_kwargs={"dashboard": False},
                            silence_logs=logging.ERROR)
     return Client(cluster), cluster
 

@@ -55,9 +55,11 @@ def map_plot(study: Study, rows: list[dict], metric: str, path: Path) -> Path | 
             if r.get(x) in xs and r.get(y) in ys:
                 z[ys.index(r[y]), xs.index(r[x])] = _num(r.get(metric))
         im = ax.imshow(z, origin="lower", aspect="auto", cmap="viridis")
+        lo, hi = (np.nanmin(z), np.nanmax(z)) if np.isfinite(z).any() else (0.0, 1.0)
         for (i, j), v in np.ndenumerate(z):
-            ax.text(j, i, "failed" if math.isnan(v) else f"{v:.3g}", ha="center",
-                    va="center", color="w", fontsize=9)
+            light = math.isfinite(v) and hi > lo and (v - lo) / (hi - lo) > 0.6
+            ax.text(j, i, "n/a" if math.isnan(v) else f"{v:.3g}", ha="center",
+                    va="center", color="k" if light else "w", fontsize=9)
         ax.set_xticks(range(len(xs)), [_label(v) for v in xs])
         ax.set_yticks(range(len(ys)), [_label(v) for v in ys])
         ax.set(xlabel=x, ylabel=y)

@@ -14,6 +14,7 @@ import pytest
 
 from simrt.apps.cli import main
 from simrt.studies.engine import open_client, run_study
+from simrt.studies.model import build_point
 from simrt.studies.spec import StudyError, load_study
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -54,6 +55,9 @@ def local(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("study")
     study = load_study(write(tmp, STUDY))
     out = tmp / "out"
+    # the pair's contact table built here first (cached): two workers building it at once
+    # would race for the cache file
+    build_point(study.spec(study.points[0]), 12.0)
     client, cluster = open_client(None, 2)
     try:
         assert len(client.scheduler_info()["workers"]) == 2
