@@ -120,7 +120,7 @@ def parse_payload(command: str, raw: bytes | None) -> _Cmd:
             raise CommandError(f"{command}: payload: too large ({len(raw)} bytes)")
         try:
             data = json.loads(raw.decode("utf-8"), parse_constant=_reject_constant)
-        except (UnicodeDecodeError, ValueError) as e:
+        except (UnicodeDecodeError, ValueError, RecursionError) as e:  # too deep: Recursion
             raise CommandError(f"{command}: payload: not JSON ({e})") from None
     if not isinstance(data, dict):
         raise CommandError(f"{command}: payload: expected a JSON object, got "

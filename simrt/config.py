@@ -23,9 +23,10 @@ class ConfigError(ValueError):
 
 
 class Strict(BaseModel):
-    """A config section: unknown keys are errors, values frozen once validated."""
+    """A config section: unknown keys are errors, numbers finite (no nan/inf), values frozen
+    once validated."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 def parse_ratio(v) -> float:

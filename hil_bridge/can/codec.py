@@ -12,6 +12,7 @@ therefore be distinct (checked at load).
 ``Codec.rejected[reason]``, checked in this order:
 
 - ``error_frame`` / ``remote_frame`` / ``extended_id``: frame kinds that the rig bus never uses;
+- ``fd_frame``: a CAN FD frame for a classic DBC message (the rig bus is classic CAN);
 - ``unknown_id``: not in the DBC;  ``bad_length``: DLC differs from the DBC length;
 - ``bad_crc``;  ``decode_error``: cantools could not decode (should not happen after the above);
 - ``bad_counter``: counter advanced by 0 (stuck/repeated) or more than ``max_counter_jump``. The
@@ -36,8 +37,8 @@ from crccheck.crc import Crc8SaeJ1850
 
 DEFAULT_DBC = Path(__file__).resolve().parents[2] / "config" / "can" / "simrt_rig.dbc"
 COUNTER, CRC = "Counter", "CRC"
-REASONS = ("error_frame", "remote_frame", "extended_id", "unknown_id", "bad_length", "bad_crc",
-           "decode_error", "bad_counter", "out_of_range")
+REASONS = ("error_frame", "remote_frame", "extended_id", "fd_frame", "unknown_id", "bad_length",
+           "bad_crc", "decode_error", "bad_counter", "out_of_range")
 
 
 def crc8_sae_j1850(data: bytes | bytearray, init: int = 0xFF) -> int:
@@ -170,6 +171,8 @@ class Codec:
         if msg.is_extended_id:
             return self._reject("extended_id")
         m = self.by_id.get(msg.arbitration_id)
+        if msg.is_fd and not (m is not None and m.msg.is_fd):
+            return self._reject("fd_frame")
         if m is None:
             return self._reject("unknown_id")
         data = bytes(msg.data or b"")

@@ -27,13 +27,15 @@ from simrt.config import ConfigError, Strict, read_toml, resolve, validate
 from simrt.core import fields as F
 
 CANT_BASE = 1.5  # m: rail-centre distance the cant in mm is measured over
+MAX_LENGTH_M = 1.0e6  # m: a section, and the whole track
+MAX_POINTS = 2_000_000  # track table rows (length / ds_m): ~0.5 GB of table
 B176 = {"low": 2.119e-7, "high": 6.125e-7}
 WC, WR, WS, B_HALF = 0.8246, 0.0206, 0.4380, 0.75
 
 
 class Section(Strict):
     type: Literal["tangent", "clothoid", "curve"]
-    length_m: Annotated[float, Field(gt=0)]
+    length_m: Annotated[float, Field(gt=0, le=MAX_LENGTH_M)]
     radius_m: float | None = None  # curve, or clothoid end radius (None/0: tangent)
     direction: Literal["left", "right"] = "left"
     cant_mm: Annotated[float, Field(ge=0, le=200)] = 0.0  # at the section end
@@ -54,7 +56,7 @@ class Irregularities(Strict):
     psd: Literal["b176-low", "b176-high"] | None = None
     seed: int = 1
     wavelength_min_m: Annotated[float, Field(gt=0.5)] = 3.0
-    wavelength_max_m: Annotated[float, Field(gt=1.0)] = 120.0
+    wavelength_max_m: Annotated[float, Field(gt=1.0, le=1000.0)] = 120.0
     scale: Annotated[float, Field(ge=0)] = 1.0
     start_m: Annotated[float, Field(ge=0)] = 0.0
 
@@ -76,9 +78,20 @@ class TrackCfg(Strict):
     name: str = ""
     ds_m: Annotated[float, Field(gt=0.005, le=1.0)] = 0.1
     gauge_mm: Annotated[float, Field(gt=1300, lt=1700)] = 1435.0
-    section: list[Section]
+    section: Annotated[list[Section], Field(min_length=1)]
     irregularities: Irregularities | None = None
     low_adhesion: list[Zone] = []
+
+    @model_validator(mode="after")
+    def _size(self):
+        length = sum(sec.length_m for sec in self.section)
+        if length > MAX_LENGTH_M:
+            raise ValueError(f"the sections' length_m add up to {length:g} m, above "
+                             f"{MAX_LENGTH_M:g} m")
+        if length / self.ds_m > MAX_POINTS:
+            raise ValueError(f"{length:g} m at ds_m {self.ds_m:g} is {length / self.ds_m:.3g} "
+                             f"points, above {MAX_POINTS} (a longer ds_m or a shorter track)")
+        return self
 
 
 def b176_psd(w, kind: str):

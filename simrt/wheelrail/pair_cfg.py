@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from pydantic import Field, field_validator
+from pydantic import Field, field_validator, model_validator
 
 from simrt.config import ConfigError, Strict, parse_ratio, read_toml, resolve, validate
 from simrt.wheelrail.placement import WheelRail
@@ -51,6 +51,12 @@ class Axis(Strict):
     first: float
     last: float
     n: Annotated[int, Field(ge=2, le=401)]
+
+    @model_validator(mode="after")
+    def _increasing(self):
+        if not self.last > self.first:
+            raise ValueError(f"last ({self.last:g}) must exceed first ({self.first:g})")
+        return self
 
 
 class TableCfg(Strict):
@@ -115,7 +121,14 @@ def wheelrail_from_cfg(cfg: WheelRailCfg, path, **overrides) -> WheelRail:
         max_angle_deg=cfg.search.max_angle_deg, prominence=cfg.search.prominence_mm * 1e-3,
         centroid=cfg.search.centroid)
     kw.update(overrides)
+    rail = prof(cfg.rail, "rail", "rail")
     try:
-        return WheelRail(wl, prof(cfg.rail, "rail", "rail"), **kw)
+        return WheelRail(wl, rail, **kw)
     except (ProfileError, ValueError) as e:
-        raise ConfigError(f"{path}: {e}") from None
+        key = next((k for hint, k in _PLACEMENT_KEYS if hint in str(e)), "placement")
+        raise ConfigError(f"{path}: {key}: {e}") from None
+
+
+# the key behind each of the placement's checks (simrt.wheelrail.placement), by its message
+_PLACEMENT_KEYS = (("nominal rolling circle", "wheel.flange_back_pos_mm"),
+                   ("cannot place the gauge", "track.gauge_height_mm (rail.profile)"))

@@ -23,6 +23,7 @@ import numpy as np
 from scipy.interpolate import UnivariateSpline
 
 MIN_POINTS = 10
+MAX_ABS_MM = 2000.0  # mm: a coordinate beyond this is not a wheel or rail profile in mm
 KINDS = ("wheel", "rail")
 
 
@@ -172,6 +173,11 @@ def _read_simpack(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
                 except ValueError:
                     raise ProfileError(path, f"unreadable value for {key}: {val!r}",
                                        lineno) from None
+                if not math.isfinite(opts[key]):
+                    raise ProfileError(path, f"{key}: NaN or infinite value", lineno)
+                if key.startswith("units.") and opts[key] <= 0:
+                    raise ProfileError(path, f"{key}: unit factor must be > 0, got {val}",
+                                       lineno)
         elif block in ("header", "spline"):
             raise ProfileError(path, f"unreadable header line {s!r} (want 'key = value')",
                                lineno)
@@ -249,6 +255,13 @@ def load_profile(path, kind: str | None = None, flip_y: bool = False,
 
 
 def _checked(path, y, z, ln, kind) -> RawProfile:
+    with np.errstate(all="ignore"):
+        bad = ~(np.isfinite(y) & np.isfinite(z) & (np.abs(y) <= MAX_ABS_MM)
+                & (np.abs(z) <= MAX_ABS_MM))
+    if np.any(bad):
+        i = int(np.nonzero(bad)[0][0])
+        raise ProfileError(path, f"point ({y[i]:g}, {z[i]:g}) is NaN, infinite or beyond "
+                           f"+-{MAX_ABS_MM:g} mm (a profile in mm)", int(ln[i]))
     if len(y) < MIN_POINTS:
         raise ProfileError(path, f"too few points ({len(y)} < {MIN_POINTS})")
     if np.ptp(y) < 1.0:
@@ -331,6 +344,9 @@ def resample(raw: RawProfile, step_mm: float = 0.1, smooth_um: float = 1.0,
     i0 = math.ceil(y[0] / step_mm - 1e-9)
     i1 = math.floor(y[-1] / step_mm + 1e-9)
     yg = np.arange(i0, i1 + 1) * step_mm
+    if len(yg) < MIN_POINTS:
+        raise ProfileError(raw.source, f"the part below {max_angle_deg} deg slope spans "
+                           f"{y[-1] - y[0]:.3g} mm: fewer than {MIN_POINTS} grid points")
     data = np.empty((3, len(yg)))
     data[0] = spl(yg) * 1e-3
     data[1] = spl.derivative(1)(yg)
