@@ -8,11 +8,12 @@ from simrt.apps.cli._common import dump, number
 def add_subparser(sub) -> None:
     be = sub.add_parser("bench", help="benchmarks (timings), JSON")
     be.add_argument("what", choices=["geometry", "contact", "step", "rt", "record",
-                                     "hil", "study"])
+                                     "hil", "soak", "study"])
     be.add_argument("--json", action="store_true")
     be.add_argument("--quick", action="store_true", help="fewer repetitions")
     be.add_argument("--duration", type=number("s", 0, lo_open=True),
-                    help="rt, record: seconds of real-time running (default 60 and 10)")
+                    help="rt, record, soak: seconds of real-time running (default 60, 10 "
+                         "and 600)")
     be.set_defaults(func=cmd_bench)
 
 
@@ -21,6 +22,10 @@ def cmd_bench(a) -> int:
         from simrt.apps.bench import study
 
         res = study.run(quick=a.quick)
+    elif a.what == "soak":  # dispatched here: bench/__init__.py is a kernel file
+        from simrt.apps.bench.soak import soak
+
+        res = soak(600.0 if a.duration is None else a.duration)
     else:
         from simrt.apps import bench
 
