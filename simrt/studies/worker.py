@@ -76,7 +76,7 @@ def execute(spec: dict, out_root: str | None) -> dict:
     """Run one point; its record: run_id, status ok|failed, error, metrics, times."""
     rec = {"run_id": spec["run_id"], "index": spec["index"], "status": "ok", "error": "",
            "worker": f"{socket.gethostname()}:{os.getpid()}", "t_start": time.time()}
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     out = None
     if out_root is not None:
         out = Path(out_root) / "runs" / spec["run_id"]
@@ -88,6 +88,7 @@ def execute(spec: dict, out_root: str | None) -> dict:
         rec.update(status="failed", error=f"{type(e).__name__}: {e}", metrics={},
                    traceback=traceback.format_exc(limit=8))
     rec["wall_s"] = time.perf_counter() - t0
+    rec["cpu_s"] = time.process_time() - c0  # below wall_s when the cores are shared
     rec["t_end"] = time.time()
     rec["rss_mb"] = rss_mb()
     return rec

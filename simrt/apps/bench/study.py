@@ -10,6 +10,8 @@ folder (nothing reused). Measured after the cluster has started and its workers 
 - per-run scheduling overhead (median, s): on each worker, the gap between one run's end
   and the next run's start (records' t_end, t_start), while runs were waiting;
 - per_run_wall_s: the median of the runs' own time on their worker;
+- per_run_cpu_s and worker_cpu_share: the runs' CPU time, and its share of the workers'
+  wall time (below 1 when other processes hold the cores);
 - worker memory: resident set of each worker after the runs (MB).
 The host's core count is reported with them: on 2 cores the driver, the scheduler and
 the two workers share them.
@@ -85,9 +87,13 @@ def one(workers: int, n: int, tmp: Path) -> dict:
         cluster.close()
     ok = [r for r in recs if r["status"] == "ok"]
     gaps = _gaps(ok)
+    cpu = sum(r["cpu_s"] for r in ok)
     return {"workers": workers, "runs": len(recs), "failed": len(recs) - len(ok),
             "wall_s": round(wall, 3), "runs_per_hour": round(len(recs) / wall * 3600, 1),
             "per_run_wall_s_median": round(statistics.median(r["wall_s"] for r in ok), 3),
+            "per_run_cpu_s_median": round(statistics.median(r["cpu_s"] for r in ok), 3),
+            # the share of the workers' time they had a core for (1: none taken by others)
+            "worker_cpu_share": round(cpu / (wall * workers), 3),
             "scheduling_overhead_s_median": round(statistics.median(gaps), 4) if gaps
             else None,
             "worker_rss_mb": [round(v, 1) for v in rss],
@@ -97,6 +103,7 @@ def one(workers: int, n: int, tmp: Path) -> dict:
 def run(quick: bool = False) -> dict:
     """Both cluster sizes and the ratio; quick: 4 runs each instead of 8."""
     n = 4 if quick else 8
+    load0 = os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix="simrt-bench-study-") as tmp:
         r1 = one(1, n, Path(tmp))
         r2 = one(2, n, Path(tmp))
@@ -107,4 +114,10 @@ def run(quick: bool = False) -> dict:
             "speedup_2_vs_1": round(speed, 3), "goal_speedup": GOAL_SPEEDUP,
             "goal_met": speed >= GOAL_SPEEDUP,
             "scheduling_overhead_s_median": r2["scheduling_overhead_s_median"],
-            "worker_rss_mb_max": max(r1["worker_rss_mb"] + r2["worker_rss_mb"])}
+            # what one free core would give: the runs' CPU time alone (1 worker)
+            "runs_per_hour_per_free_core_from_cpu": round(
+                3600 / r1["per_run_cpu_s_median"], 1),
+            "worker_rss_mb_max": max(r1["worker_rss_mb"] + r2["worker_rss_mb"]),
+            # other work on the host (1-minute load average, before and after): the goal
+            # needs two free cores
+            "host_load_before": round(load0, 2), "host_load_after": round(os.getloadavg()[0], 2)}
