@@ -16,6 +16,8 @@ Channels:
 | ``/simrt/live/rt`` | JSON ``simrt.LiveRt`` | the loop's RT counters and histograms |
 | ``/simrt/events`` | ``foxglove.Log`` | lifecycle, commands, status flags, safe state, overruns |
 
+A client that subscribes to the events is sent the current state at once.
+
 The scene's copy of the live Data is taken between two reads of the step counter that
 agree; a copy that overlaps a step's own writes may mix two consecutive steps (0.1-0.5 ms
 apart), which no picture shows. Numbers for plots come from the seqlock snapshots.
@@ -144,6 +146,18 @@ class Source:
         return self.copy
 
 
+class _Listener:
+    """The SDK's server callbacks: a client subscribing to the events is told the state."""
+
+    def __init__(self, live: LiveServer):
+        self.live = live
+
+    def on_subscribe(self, client, channel) -> None:
+        if channel.topic == TOPICS["events"] and self.live.status is not None:
+            state = clean(self.live.status()).get("state")
+            self.live.event(LogLevel.Info, f"state: {state}")
+
+
 class LiveServer:
     """The Foxglove server of one daemon (see the module docstring)."""
 
@@ -180,7 +194,7 @@ class LiveServer:
             name=f"simrt {self.rig}", host=self.cfg.host, port=self.cfg.port, context=c,
             capabilities=[Capability.Services], supported_encodings=["json"],
             services=[self._service(cmd) for cmd in COMMANDS],
-            message_backlog_size=self.cfg.backlog)
+            message_backlog_size=self.cfg.backlog, server_listener=_Listener(self))
         self.bound_port = self.server.port
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name="foxglove-live", daemon=True)

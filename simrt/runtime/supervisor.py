@@ -287,7 +287,7 @@ class Supervisor:
             cfg.model_dump_json(), sha, session.spec() if session else None,
             session.queue if session else None, sup_seg.name, child))
         old = {s: signal.signal(s, self._on_term) for s in (signal.SIGTERM, signal.SIGINT)}
-        code, port, data, clock, stats, why = EXIT_OK, None, None, None, {}, ""
+        code, port, ctl, data, clock, stats, why = EXIT_OK, None, None, None, None, {}, ""
         try:
             proc.start()
             self.notifier.status("arming: building the model, starting contact workers")
@@ -296,7 +296,10 @@ class Supervisor:
                 if not proc.is_alive():
                     raise RuntimeError(f"the loop process exited with code {proc.exitcode} "
                                        f"before it was armed")
-                if time.monotonic() > t_arm or self._term:
+                if self._term and not sup[F.SUP_STOP]:  # a stop while arming: the loop
+                    sup[F.SUP_STOP] = 1  # closes cleanly once armed, without running
+                    self.notifier.status("stopping: the loop closes once it is armed")
+                if time.monotonic() > t_arm:
                     raise RuntimeError(f"the loop process did not arm in "
                                        f"{cfg.watchdog.arm_timeout_s:g} s")
             hello = parent.recv()
@@ -314,14 +317,18 @@ class Supervisor:
             bridges = Bridges(cfg.can, cfg.ecu, cfg.zenoh, cfg.name, port.n_axles, hello["io"],
                               Path(self._tmp.name), self, port, self.commands)
             self.bridges = bridges
-            bridges.start()
-            self.notifier.ready(f"armed: {cfg.name} on layout {cfg.layout}")
-            if cfg.autostart or self._start_queued:
+            stopped_arming = self._term
+            if not stopped_arming:  # a stop while arming starts nothing more
+                bridges.start()
+                self.notifier.ready(f"armed: {cfg.name} on layout {cfg.layout}")
+            if (cfg.autostart or self._start_queued) and not stopped_arming:
                 self._start_queued = False
                 sup[F.SUP_START] = 1
             at = hello["step_at"]
             code, why, stats = self._watch(proc, sup, ctl.array,
                                            lambda: int(data.array[at]), parent)
+            if stopped_arming and code == EXIT_OK:
+                why = "stopped while arming"
             while parent.poll(0.5):
                 stats = parent.recv()
         except Exception as e:  # arm failure or a lost loop process: safe state first
@@ -347,6 +354,7 @@ class Supervisor:
                 proc.join(10)
                 if proc.is_alive():
                     proc.kill()
+                    proc.join(5)
             if session is not None:
                 self.summary["recording"] = session.close()
             for s, h in old.items():
@@ -355,10 +363,13 @@ class Supervisor:
             if self.live is not None and data is not None:
                 self.live.detach(why or sup_state)
             sup_seg.close()
-            if data is not None:
-                data.close()
-            if clock is not None:
-                clock.close()
+            for seg in (port, ctl, data, clock):  # our mappings of the loop's segments
+                if seg is not None:
+                    seg.close()
+            left = stale.clean()  # what a killed loop process (or its workers) left behind
+            if left:
+                self.summary.setdefault("segments_removed", []).extend(
+                    s["name"] for s in left)
         self.summary.update(exit_code=code, reason=why, loop_state=sup_state,
                             recording_path=str(rec_path) if rec_path else None,
                             rt=stats.get("stats", {}), events=stats.get("events", []))

@@ -96,10 +96,11 @@ def test_channels_decode_by_their_schemas_and_show_the_vehicle(live):
         assert names[TOPICS["tf"]] == "foxglove.FrameTransforms"
         assert names[TOPICS["events"]] == "foxglove.Log"
         await c.subscribe(*TOPICS.values())
-        await c.pump(timeout=1.5)
+        await c.pump(until=lambda: all(c.of(t) for t in TOPICS.values()), timeout=20.0)
+        await c.pump(timeout=0.5)
         clock[F.RT_STEPS] += 500  # the loop goes on: a window for the next rt message
         await c.pump(until=lambda: any(r["steps_per_s"] for r in c.of(TOPICS["rt"])),
-                     timeout=3.0)
+                     timeout=10.0)
         await c.close()
         return c
     c = _run(go())

@@ -16,6 +16,8 @@ from simrt.config import ConfigError
 from simrt.record.check import check
 from simrt.record.reader import read
 from simrt.record.replay import replay
+from simrt.runtime import stale
+from simrt.runtime.shm import SHM_DIR
 from simrt.runtime.supervisor import EXIT_FAULT, EXIT_LOST, Supervisor, load_rig
 from tests.runtime.conftest import ROOT
 from tests.util import wait_until
@@ -71,6 +73,16 @@ class _Collector(threading.Thread):
             self.msgs += _drain(self.sock)
             time.sleep(0.005)
         self.msgs += _drain(self.sock)
+
+
+@pytest.fixture(autouse=True)
+def no_segment_left():
+    """Every exit of every test here: no simrt segment it created is left in /dev/shm
+    (new since the test began, and stale: its creator gone, nobody mapping it)."""
+    before = set(os.listdir(SHM_DIR))
+    yield
+    left = [s["name"] for s in stale.find() if s["name"] not in before]
+    assert not left, f"segments left in {SHM_DIR}: {left}"
 
 
 def test_bad_rig_config_names_file_key_and_rule(tmp_path):
@@ -234,3 +246,29 @@ def test_a_stalled_loop_is_a_lost_heartbeat(tmp_path):
     th.join(5)
     assert "heartbeat lost for 0.5 s" in sup.summary["reason"]
     assert time.monotonic() - t0 < 150 and stalled["steps"] >= 200
+
+
+@pytest.mark.realtime
+def test_a_stop_while_arming_is_a_clean_stop(tmp_path):
+    """stop (the command, or SIGTERM: the same flag) while the loop process arms: it closes
+    once armed without running; exit 0, said so, the recording complete, nothing left."""
+    sup = Supervisor(load_rig(_rig(tmp_path, duration=None)), env={})
+
+    def stop_while_arming():
+        t_end = time.monotonic() + 120
+        while not [p for p in mp.active_children() if p.name == "simrt-loop"]:
+            assert time.monotonic() < t_end
+            time.sleep(0.01)
+        assert sup.status()["state"] == "arming"
+        stopped["reply"] = sup.stop()
+
+    stopped = {}
+    th = threading.Thread(target=stop_while_arming, daemon=True)
+    th.start()
+    t0 = time.monotonic()
+    assert sup.run() == 0
+    th.join(5)
+    assert stopped["reply"] == (True, "stopping")
+    assert sup.summary["reason"] == "stopped while arming", sup.summary["reason"]
+    assert sup.summary["rt"]["steps"] == 0 and time.monotonic() - t0 < 120
+    assert check(sup.summary["recording_path"])["complete"]
