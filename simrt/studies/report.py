@@ -44,10 +44,18 @@ def map_plot(study: Study, rows: list[dict], metric: str, path: Path) -> Path | 
         return None
     fig, ax = plt.subplots(figsize=(8, 5))
     xs = sorted({r[x] for r in rows if r.get(x) is not None}, key=_sort)
-    if y is None:
+    if any(r.get(x) is None for r in rows):  # cases that change different keys: one per case
+        labels = [", ".join(f"{k} {_label(r[k])}" for k in study.keys if r.get(k) is not None)
+                  or f"point {r['point']}" for r in rows]
+        ax.bar(range(len(rows)), [_num(r.get(metric)) for r in rows])
+        ax.set_xticks(range(len(rows)), labels, rotation=20, ha="right", fontsize=8)
+        ax.set(ylabel=metric)
+        y = None
+    elif y is None or any(r.get(y) is None for r in rows):
         pts = sorted(((r[x], _num(r.get(metric))) for r in rows), key=lambda t: _sort(t[0]))
         ax.plot([_label(p[0]) for p in pts], [p[1] for p in pts], "o-")
         ax.set(xlabel=x, ylabel=metric)
+        y = None
     else:
         ys = sorted({r[y] for r in rows if r.get(y) is not None}, key=_sort)
         z = np.full((len(ys), len(xs)), np.nan)
