@@ -1,7 +1,7 @@
 """The study kinds: each a parameter model (the study's ``[run]``), its metrics and the
 function a worker calls for one point (``module:function``, imported on the worker).
 
-Only pydantic here: the driver validates a study without importing numba.
+Only pydantic here: the kinds' parameters and metrics, nothing that compiles kernels.
 """
 
 from __future__ import annotations

@@ -1,6 +1,7 @@
 """``simrt study``: a LocalCluster of 2 workers, an external scheduler and worker, resume,
 a failing run, bad input, and the HTML report in a real browser."""
 
+import json
 import os
 import shutil
 import socket
@@ -86,12 +87,19 @@ def test_local_cluster_runs_and_records_failures(local):
     assert (out / "report.html").is_file() and (out / "map.png").is_file()
 
 
-def test_resume_runs_nothing_twice(local):
+def test_resume_runs_nothing_twice(local, capsys):
     study, out, _ = local
     stamps = {f: f.stat().st_mtime_ns for f in (out / "runs").glob("*.json")}
     again = run_study(load_study(study.path), out, workers=1, progress=False)
     assert again["ran"] == 0 and again["reused"] == 4 and again["failed"] == 2
     assert {f: f.stat().st_mtime_ns for f in (out / "runs").glob("*.json")} == stamps
+    # the command: everything reused, the summary as JSON; --check lists the points done
+    capsys.readouterr()
+    assert main(["study", str(study.path), "--out", str(out), "--json", "--no-progress"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["ran"] == 0 and res["failed"] == 2 and Path(res["report"]).is_file()
+    assert main(["study", str(study.path), "--out", str(out), "--check"]) == 0
+    assert all(p["done"] for p in json.loads(capsys.readouterr().out)["points"])
     # a changed value is a new point: only it runs (2 of 3 points recorded already)
     text = STUDY.replace('[0.1, 0.4]', '[0.1]').replace('[5.0, 80.0]', '[5.0, 80.0, 6.0]')
     changed = load_study(write(study.path.parent, text, "changed.toml"))
