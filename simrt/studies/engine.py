@@ -37,6 +37,7 @@ from simrt.studies.table import write_table
 from simrt.studies.worker import Warm, cache_env, execute, rss_mb
 
 ADDRESS = re.compile(r"^tcp://[A-Za-z0-9.\-\[\]:]+:\d{1,5}$")
+ARTEFACTS = ("plot", "mcap")  # per-run files a run's metrics may name (table columns)
 CONNECT_TIMEOUT_S = 5.0
 WORKERS_TIMEOUT_S = 30.0
 
@@ -153,9 +154,13 @@ def table_rows(study: Study, recs: dict[str, dict]) -> list[dict]:
         row.update({k: p.changes.get(k) for k in study.keys})
         row.update({k: m.get(k) for k in metrics})
         row.update(status=rec.get("status", "missing"), error=rec.get("error", ""),
-                   wall_s=rec.get("wall_s"), worker=rec.get("worker"),
-                   plot=m.get("plot"))
+                   wall_s=rec.get("wall_s"), worker=rec.get("worker"))
+        row.update({k: m.get(k) for k in ARTEFACTS})
         rows.append(row)
+    for k in ARTEFACTS:  # an artefact column only where some run has one
+        if all(r[k] is None for r in rows):
+            for r in rows:
+                del r[k]
     passes = study.cfg.passes
     if passes:
         for row in rows:

@@ -15,6 +15,7 @@ import numpy as np
 from simrt.core import fields as F
 from simrt.figures import plt, save
 from simrt.record.compare import _stats
+from simrt.studies.artefacts import write_mcap
 from simrt.studies.kinds import KINDS, STATS
 from simrt.studies.model import build_point
 from simrt.studies.spec import Study
@@ -45,6 +46,8 @@ def run_point(spec: dict, out: Path | None) -> dict:
             res[f"{name}_{st}"] = max(s[st] for s in per)
     res["ws_y_q99_85_abs_mm"] = _stats(r.ws_y[keep, 0])["q99_85_abs"] * 1e3
     res["sim_status"] = ",".join(status_names(r.status)) or "ok"
+    if out is not None and p["record_mcap"]:
+        res["mcap"] = str(write_mcap(out / "run.mcap", m, r, spec))
     if out is not None and p["artefacts"]:
         fig, ax = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
         ax[0].plot(r.s, r.ws_y[:, 0] * 1e3, lw=0.6)

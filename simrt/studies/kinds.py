@@ -28,6 +28,7 @@ class Common(Strict):
     cone_tan: Annotated[float, Field(gt=0, lt=1)] | None = None
     free_wheelset: bool = False  # zero the primary's in-plane stiffness (Klingel's case)
     artefacts: bool = True  # per-run plot under runs/<run_id>/
+    record_mcap: bool = False  # the run's trace as runs/<run_id>/run.mcap (time-domain kinds)
 
 
 class StabilityParams(Common):

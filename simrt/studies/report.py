@@ -107,9 +107,9 @@ def html_table(rows: list[dict], out: Path) -> str:
         cells = []
         for c in cols:
             v = r.get(c)
-            if c == "plot" and v:
+            if c in ("plot", "mcap") and v:
                 rel = html.escape(os.path.relpath(v, out))
-                cells.append(f'<td><a href="{rel}">plot</a></td>')
+                cells.append(f'<td><a href="{rel}">{c}</a></td>')
             else:
                 cells.append(f"<td>{_cell(v)}</td>")
         body.append(f'<tr class="{cls}">{"".join(cells)}</tr>')

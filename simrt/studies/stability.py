@@ -10,6 +10,7 @@ import numpy as np
 
 from simrt.core import fields as F
 from simrt.figures import plt, save
+from simrt.studies.artefacts import write_mcap
 from simrt.studies.model import build_point
 from simrt.validate.dynamics import ramp_down
 from simrt.vehicle.model import disturb
@@ -46,6 +47,8 @@ def run_point(spec: dict, out: Path | None) -> dict:
            "limit_cycle_amp_mm": rd.cycle_mm,
            "hunting_hz": cycle_hz(r.t[held], r.ws_y[held, 0]),
            "bound": bound, "sim_status": ",".join(status_names(r.status)) or "ok"}
+    if out is not None and p["record_mcap"]:
+        res["mcap"] = str(write_mcap(out / "run.mcap", m, r, spec))
     if out is not None and p["artefacts"]:
         fig, ax = plt.subplots(figsize=(8, 4))
         ax.plot(r.v, rd.y_mm, lw=0.5, label="leading wheelset |y|")

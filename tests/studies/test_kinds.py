@@ -128,3 +128,22 @@ def test_linear_manchester_wagon_on_a_cone_against_seed_000():
     assert abs(res["hunting_hz_at_v_min"] / 2.55 - 1) < 0.2
     assert 0.9 * 71.0 < res["linear_critical_speed_m_s"] < 1.1 * 73.0
     assert "carbody.y" in res["body_modes_at_v_min"]
+
+
+def test_ensemble_runs_recorded_to_mcap_compare(tmp_path):
+    # the per-run MCAP (run.record_mcap) is what `simrt compare` reads: the same run twice is
+    # bit identical, another seed is not
+    from simrt.record.compare import compare
+
+    p = EnsembleParams(speed_m_s=6.0, duration_s=1.5, skip_s=0.2, artefacts=False,
+                       record_mcap=True)
+    paths = []
+    for k, seed in enumerate((1, 1, 2)):
+        s = spec(p, ROOT / "tracks" / "straight_b176_low.toml")
+        s["track"]["section"][0]["length_m"] = 60.0
+        s["track"]["irregularities"].update(start_m=8.0, seed=seed)
+        out = tmp_path / f"run{k}"
+        out.mkdir()
+        paths.append(Path(ensemble.run_point(s, out)["mcap"]))
+    same, other = compare(paths[0], paths[1]), compare(paths[0], paths[2])
+    assert same["identical"] and not other["identical"]
