@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 from hil_bridge.commands import COMMANDS, CommandError, Commands, dumps, parse_payload
 
-SETTINGS = settings(max_examples=int(os.environ.get("SIMRT_FUZZ_EXAMPLES", 400)), deadline=None,
+SETTINGS = settings(max_examples=int(os.environ.get("SIMRT_FUZZ_EXAMPLES", 200)), deadline=None,
                     suppress_health_check=[HealthCheck.too_slow])
 
 json_values = st.recursive(

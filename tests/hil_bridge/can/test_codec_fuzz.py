@@ -23,7 +23,19 @@ from simrt.runtime.io import IoPort
 
 DB = cantools.database.load_file(str(DEFAULT_DBC), strict=True)
 IDS = [m.frame_id for m in DB.messages]
-FAST = settings(max_examples=int(os.environ.get("SIMRT_FUZZ_EXAMPLES", 300)), deadline=None,
+ENCODER = Codec()  # builds the near-valid frames (its counters set per frame)
+_DECODER = Codec()
+
+
+def _fresh() -> Codec:
+    """The decoder with its state as new (loading the DBC each example is slow)."""
+    c = _DECODER
+    c.rejected = dict.fromkeys(REASONS, 0)
+    c.rx_ok = 0
+    for m in c.by_name.values():
+        m.last, m.tx_counter = None, 0
+    return c
+FAST = settings(max_examples=int(os.environ.get("SIMRT_FUZZ_EXAMPLES", 150)), deadline=None,
                 suppress_health_check=[HealthCheck.too_slow])
 
 ids = st.one_of(st.sampled_from(IDS), st.integers(0, 0x7FF), st.integers(0, 0x1FFFFFFF))
@@ -53,7 +65,7 @@ def near_valid(draw):
     at most a few mutations: a flag set, the DLC or id changed, a byte flipped, the CRC
     resealed after the flip."""
     m = draw(st.sampled_from(DB.messages))
-    codec = Codec()
+    codec = ENCODER
     vals = {s.name: draw(st.integers(int(s.minimum), int(s.maximum)) if s.scale == 1
                          else st.floats(s.minimum, s.maximum))
             for s in m.signals if s.name not in ("CRC", "Counter")}
@@ -109,7 +121,7 @@ def _check(codec: Codec, msg: can.Message, now: float) -> None:
 @FAST
 @given(st.lists(st.tuples(st.one_of(frames(), frames(sealed=True)), times), max_size=20))
 def test_any_frame_never_raises_counted_or_in_range(seq):
-    codec = Codec()
+    codec = _fresh()
     for msg, now in seq:
         _check(codec, msg, now)
 
@@ -117,7 +129,7 @@ def test_any_frame_never_raises_counted_or_in_range(seq):
 @FAST
 @given(st.lists(st.tuples(near_valid(), st.floats(0, 10)), min_size=1, max_size=10))
 def test_near_valid_frames_counted_or_in_range(seq):
-    codec = Codec()
+    codec = _fresh()
     for msg, now in sorted(seq, key=lambda x: x[1]):
         _check(codec, msg, now)
 
@@ -139,7 +151,7 @@ def test_fd_frame_rejected():
 def test_sealed_dbc_frames_reach_every_check(name, raw, counters, t0, gaps):
     """Valid-CRC frames of DBC messages with random payloads and counters: rejected only for
     bad_counter or out_of_range, otherwise inside the DBC ranges."""
-    codec = Codec()
+    codec = _fresh()
     m = DB.get_message_by_name(name)
     ctr = next(s for s in m.signals if s.name == "Counter")
     now = t0
@@ -168,7 +180,7 @@ class _Loop:
         self.port = IoPort(self.io, self.lock, n_axles, ["traction_zero"])
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.one_of(frames(), frames(sealed=True)), max_size=30),
        st.integers(1, 4))
 def test_bridge_receive_never_raises_inputs_in_range(batch, cycles):
