@@ -189,8 +189,8 @@ def _errors(err: ValidationError, root: str, changes: dict, where: str, base: Pa
             msg = "unknown key (no such field)"
         if hit:
             lines.append(f"{where}: {hit[0]} = {changes[hit[0]]!r}: {full}: {msg}")
-        else:
-            lines.append(f"{base}: {loc or '<root>'}: {msg}")
+        else:  # the base file itself (the study's own [run]: its keys with "run.")
+            lines.append(f"{base}: {full if root == 'run' else loc or '<root>'}: {msg}")
     return "\n".join(lines)
 
 
