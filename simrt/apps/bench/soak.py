@@ -16,6 +16,11 @@ After the warm-up (``warmup_s`` once the loop runs) it fits RSS against time per
 (least squares, MB per 10 min) and takes the descriptor change (last sample minus first).
 The run's summary gives the ring drops, overruns and CAN stale events (per minute of run).
 Goals: RSS growth < 1 MB per 10 min per process, 0 drops, 0 leaked descriptors.
+
+Reading the fit: RssShmem grows while a process first touches the pages of its shared
+segments (the recorder's rings, ~20 MB, wrap in 40-80 s), bounded; RssAnon growth is the
+private heap. Memory freed before the run (the model and table build) is reused before
+RSS grows, so a short soak can hide a slow leak: run the default 600 s for the goals.
 """
 
 from __future__ import annotations
