@@ -1,9 +1,10 @@
 """``simrt bench study``: the study engine's throughput on this machine.
 
 A short stability-map study (the single suspended wheelset ramping 12 -> 4 m/s, about 7 s
-simulated per run) on a LocalCluster of 1 and then 2 workers, each in a fresh output
-folder (nothing reused). Measured after the cluster has started and its workers are warm
-(the plugin's warm-up: kernels loaded from the numba cache, one model built):
+simulated per run) on a LocalCluster of 1 and of 2 workers, alternating (1, 2, 1, 2), each
+in a fresh output folder (nothing reused). Measured after the cluster has started and its
+workers are warm (the plugin's warm-up: kernels loaded from the numba cache, one model
+built):
 
 - runs_per_hour: points / the wall time from the first submit to the last record;
 - speedup_2_vs_1 against the goal (2 workers >= 1.8x 1 worker);
@@ -66,6 +67,7 @@ def _gaps(recs: list[dict]) -> list[float]:
 
 def one(workers: int, n: int, tmp: Path) -> dict:
     """The study on a LocalCluster of workers processes: its figures."""
+    tmp.mkdir(parents=True, exist_ok=True)
     path = tmp / f"bench_{workers}.toml"
     path.write_text(_study_text(n))
     study = load_study(path)
@@ -101,23 +103,33 @@ def one(workers: int, n: int, tmp: Path) -> dict:
 
 
 def run(quick: bool = False) -> dict:
-    """Both cluster sizes and the ratio; quick: 4 runs each instead of 8."""
-    n = 4 if quick else 8
+    """Both cluster sizes and the ratio. The sizes alternate (1, 2, 1, 2) so that a change
+    in the host's other load hits both alike; each figure is the median over its passes.
+    quick: 4 runs each, one pass."""
+    n, reps = (4, 1) if quick else (8, 2)
     load0 = os.getloadavg()[0]
+    passes = {1: [], 2: []}
     with tempfile.TemporaryDirectory(prefix="simrt-bench-study-") as tmp:
-        r1 = one(1, n, Path(tmp))
-        r2 = one(2, n, Path(tmp))
-    speed = r2["runs_per_hour"] / r1["runs_per_hour"]
+        for k in range(reps):
+            for w in (1, 2):
+                passes[w].append(one(w, n, Path(tmp) / f"pass{k}"))
+    rph = {w: statistics.median(r["runs_per_hour"] for r in ps) for w, ps in passes.items()}
+    speed = rph[2] / rph[1]
+    cpu1 = statistics.median(r["per_run_cpu_s_median"] for r in passes[1])
     return {"study": "stability_map, single wheelset 12 -> 4 m/s (7 s simulated per run)",
-            "host_cores": os.cpu_count(), "one_worker": r1, "two_workers": r2,
-            "runs_per_hour_1": r1["runs_per_hour"], "runs_per_hour_2": r2["runs_per_hour"],
+            "host_cores": os.cpu_count(), "passes": passes,
+            "runs_per_hour_1": round(rph[1], 1), "runs_per_hour_2": round(rph[2], 1),
             "speedup_2_vs_1": round(speed, 3), "goal_speedup": GOAL_SPEEDUP,
             "goal_met": speed >= GOAL_SPEEDUP,
-            "scheduling_overhead_s_median": r2["scheduling_overhead_s_median"],
+            "scheduling_overhead_s_median": statistics.median(
+                r["scheduling_overhead_s_median"] for r in passes[2]
+                if r["scheduling_overhead_s_median"] is not None),
             # what one free core would give: the runs' CPU time alone (1 worker)
-            "runs_per_hour_per_free_core_from_cpu": round(
-                3600 / r1["per_run_cpu_s_median"], 1),
-            "worker_rss_mb_max": max(r1["worker_rss_mb"] + r2["worker_rss_mb"]),
+            "runs_per_hour_per_free_core_from_cpu": round(3600 / cpu1, 1),
+            "worker_cpu_share": {w: [r["worker_cpu_share"] for r in ps]
+                                 for w, ps in passes.items()},
+            "worker_rss_mb_max": max(v for ps in passes.values() for r in ps
+                                     for v in r["worker_rss_mb"]),
             # other work on the host (1-minute load average, before and after): the goal
             # needs two free cores
             "host_load_before": round(load0, 2), "host_load_after": round(os.getloadavg()[0], 2)}
