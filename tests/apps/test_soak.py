@@ -21,6 +21,7 @@ def test_analyse_fits_growth_and_descriptors():
     assert out["loop"]["rss_growth_mb_per_10min"] == pytest.approx(2.0, abs=1e-6)
     assert out["loop"]["anon_growth_mb_per_10min"] == pytest.approx(2.0, abs=1e-6)
     assert out["loop"]["shmem_growth_mb_per_10min"] == 0.0
+    assert out["loop"]["rss_growth_2nd_half_mb_per_10min"] == pytest.approx(2.0, abs=1e-6)
     assert out["loop"]["fd_leak"] == 3 and out["loop"]["samples"] == 29
     assert out["supervisor"]["rss_growth_mb_per_10min"] == 0.0
     assert out["supervisor"]["fd_leak"] == 0

@@ -167,6 +167,12 @@ def _slope_mb_per_10min(t: np.ndarray, kb: np.ndarray) -> float | None:
     return float(np.polyfit(t, kb, 1)[0] * 600.0 / 1024.0)
 
 
+def _half(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The samples of the second half of the span of t."""
+    keep = t >= t[0] + 0.5 * np.ptp(t) if t.size else t.astype(bool)
+    return t[keep], y[keep]
+
+
 def analyse(rows: list[tuple], warmup_s: float) -> dict:
     """Per process (name/pid) after the warm-up: RSS fit (MB per 10 min: VmRSS, and its
     RssAnon and RssShmem parts: private heap, shared segments touched), RSS at start and
@@ -186,6 +192,9 @@ def analyse(rows: list[tuple], warmup_s: float) -> dict:
             "rss_growth_mb_per_10min": _round(_slope_mb_per_10min(t, rss)),
             "anon_growth_mb_per_10min": _round(_slope_mb_per_10min(t, anon)),
             "shmem_growth_mb_per_10min": _round(_slope_mb_per_10min(t, shmem)),
+            # the same fits over the second half: a leak keeps its slope, a warm-up fades
+            "rss_growth_2nd_half_mb_per_10min": _round(_slope_mb_per_10min(*_half(t, rss))),
+            "anon_growth_2nd_half_mb_per_10min": _round(_slope_mb_per_10min(*_half(t, anon))),
             "fds_start": int(fds[0]), "fds_end": int(fds[-1]),
             "fd_leak": int(fds[-1] - fds[0])}
     return out
