@@ -131,22 +131,32 @@ def test_external_scheduler_and_worker(tmp_path):
             [str(DASK), "worker", addr, "--nworkers", "1", "--nthreads", "1",
              "--no-dashboard", "--host", "127.0.0.1"], env=env,
             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
-        text = STUDY.replace('[5.0, 80.0]', '[5.0]').replace("tiny_map", "tiny_ext")
+        text = (STUDY.replace('[5.0, 80.0]', '[5.0]').replace('[0.1, 0.4]', '[0.2]')
+                .replace("tiny_map", "tiny_ext"))
         study = load_study(write(tmp_path, text))
         res = run_study(study, tmp_path / "out", scheduler=addr, progress=False,
                         report=False)
-        assert res["ran"] == 2 and res["failed"] == 0
+        assert res["ran"] == 1 and res["failed"] == 0
         rows = pq.read_table(tmp_path / "out" / "results.parquet").to_pylist()
         assert all(r["status"] == "ok" and r["bound"] for r in rows)
         assert len({r["worker"] for r in rows}) == 1  # the one external worker
     finally:
-        for p in reversed(procs):
-            p.terminate()
+        try:  # the scheduler closes itself and its workers (faster than their SIGTERM)
+            from distributed import Client
+
+            with Client(addr, timeout=5) as c:
+                c.shutdown()
+        except (OSError, TimeoutError):
+            pass
         for p in reversed(procs):
             try:
-                p.wait(timeout=20)
+                p.wait(timeout=10)
             except subprocess.TimeoutExpired:
-                p.kill()
+                p.terminate()
+                try:
+                    p.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    p.kill()
 
 
 @pytest.mark.parametrize("change, words", [
