@@ -71,7 +71,7 @@ def open_client(scheduler: str | None, workers: int):
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                            host="127.0.0.1", dashboard_address="127.0.0.1:0",
                            scheduler_kwargs={"dashboard": False},
-                           silence_logs=logging.ERROR)
+                           silence_logs=logging.CRITICAL)  # a run's error is its record's
     return Client(cluster), cluster
 
 
