@@ -45,6 +45,7 @@ from foxglove import Capability, MessageSchema, Schema, Service, ServiceSchema
 from foxglove.channel import Channel
 from foxglove.channels import FrameTransformsChannel, LogChannel, SceneUpdateChannel
 from foxglove.messages import Log, LogLevel
+from foxglove.websocket import ServerListener
 from pydantic import Field, model_validator
 
 from hil_bridge.commands import COMMANDS, REPLY_SCHEMA, Commands, clean, dumps, request_schema
@@ -146,8 +147,21 @@ class Source:
         return self.copy
 
 
-class _Listener:
-    """The SDK's server callbacks: a client subscribing to the events is told the state."""
+def rt_now(words: np.ndarray) -> dict:
+    """The loop's RT counters from its shared words (``Loop.clock_spec``): steps, period,
+    overruns, missed periods, status bits, lateness and compute percentiles (µs) so far."""
+    n = len(F.RT_FIELDS)
+    rts, hc, hl = words[:n], words[n:n + F.RT_BINS], words[n + F.RT_BINS:]
+    return {"steps": int(rts[F.RT_STEPS]), "period_us": rts[F.RT_PERIOD_NS] / 1e3,
+            "overruns": int(rts[F.RT_OVERRUNS]), "missed_periods": int(rts[F.RT_MISSED]),
+            "status": int(rts[F.RT_STATUS]),
+            "lateness_us": {**percentiles(hl), "max": rts[F.RT_LATE_MAX_NS] / 1e3},
+            "compute_us": {**percentiles(hc), "max": rts[F.RT_COMPUTE_MAX_NS] / 1e3}}
+
+
+class _Listener(ServerListener):
+    """The SDK's server callbacks (the others are the protocol's no-ops): a client
+    subscribing to the events is told the state."""
 
     def __init__(self, live: LiveServer):
         self.live = live
@@ -353,12 +367,8 @@ class LiveServer:
         prev, self._rt_prev = self._rt_prev, (now, rts.copy(), hc, hl)
         steps = int(rts[F.RT_STEPS])
         msg = {"t": float(src.data[int(src.model.adr[F.A_TIME])]), "step": steps,
-               "steps": steps, "period_us": rts[F.RT_PERIOD_NS] / 1e3,
-               "overruns": int(rts[F.RT_OVERRUNS]), "missed_periods": int(rts[F.RT_MISSED]),
-               "status": int(rts[F.RT_STATUS]),
-               "lateness_us": {**percentiles(hl), "max": rts[F.RT_LATE_MAX_NS] / 1e3},
-               "compute_us": {**percentiles(hc), "max": rts[F.RT_COMPUTE_MAX_NS] / 1e3},
-               "steps_per_s": None, "window_lateness_us": None, "window_compute_us": None}
+               **rt_now(w), "steps_per_s": None, "window_lateness_us": None,
+               "window_compute_us": None}
         if prev is not None:
             t0, r0, hc0, hl0 = prev
             msg["steps_per_s"] = (steps - int(r0[F.RT_STEPS])) / max(now - t0, 1e-9)

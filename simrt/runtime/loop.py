@@ -412,11 +412,14 @@ class Loop:
         """The live Data buffer (shared memory while armed)."""
         return self.data.array
 
-    def run(self, n: int, dec: int, on_chunk=None, chunk: int = 200) -> np.ndarray:
+    def run(self, n: int, dec: int, on_chunk=None, chunk: int = 200,
+            keep_trace: bool = True) -> np.ndarray:
         """Run up to n steps in chunks; returns the trace rows (every dec steps, columns of
         ``vehicle.traces.index``).
 
-        on_chunk(loop), called between chunks, returning True stops the run.
+        on_chunk(loop), called between chunks, returning True stops the run. keep_trace False
+        (the daemon: its recording holds the trace) keeps no rows, so the memory of a run of
+        any length stays bounded; the rows returned are then none.
         """
         if self.state not in (Lifecycle.ARMED, Lifecycle.STOPPED) or self.data is None:
             raise RuntimeError(f"run: the loop is {self.state.name.lower()}, not armed")
@@ -438,7 +441,8 @@ class Loop:
             k = run_rt(self.model.M, self.data.array, self.clock, min(chunk, n - done), tr,
                        self.io_arrays, rec)
             done += k
-            rows.append(tr.rows[:rts[F.RT_TEL_ROWS]].copy())
+            if keep_trace:
+                rows.append(tr.rows[:rts[F.RT_TEL_ROWS]].copy())
             if self.session is not None:
                 d = self.data.array
                 self.session.rt(int(d[adr[F.A_STEP]]), float(d[adr[F.A_TIME]]), rts)

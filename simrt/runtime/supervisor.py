@@ -32,7 +32,7 @@ from simrt.record.session import Client, Session
 from simrt.runtime import shm, stale
 from simrt.runtime.bridges import Bridges, CanCfg, EcuCfg, ZenohCfg
 from simrt.runtime.io import IoPort, Lifecycle
-from simrt.runtime.live import FoxgloveCfg, LiveServer, Source
+from simrt.runtime.live import FoxgloveCfg, LiveServer, Source, rt_now
 from simrt.runtime.loop import Loop, reason
 from simrt.runtime.notify import Notifier, Watchdog
 from simrt.runtime.workers import host_layout, layout_path, load_layout
@@ -180,7 +180,7 @@ def _loop_main(cfg_json, sha, session_spec, queue, sup_name, conn):
             return True
         return bool(sup[F.SUP_STOP])
     try:
-        loop.run(n, dec, on_chunk=beat, chunk=max(dec, round(0.05 / dt)))
+        loop.run(n, dec, on_chunk=beat, chunk=max(dec, round(0.05 / dt)), keep_trace=False)
     finally:
         sup[F.SUP_BEAT] = int(loop.rts[F.RT_STEPS])
         faulted = loop.state == Lifecycle.FAULTED
@@ -196,6 +196,10 @@ def _loop_main(cfg_json, sha, session_spec, queue, sup_name, conn):
 
 def _loop_entry(*args):
     raise SystemExit(_loop_main(*args))
+
+
+class _StoppedArming(Exception):
+    """A stop came while the loop process armed (``Supervisor._run_once``)."""
 
 
 class Supervisor:
@@ -305,10 +309,13 @@ class Supervisor:
             hello = parent.recv()
             if "error" in hello:
                 raise RuntimeError(hello["error"])
+            if sup[F.SUP_STOP]:  # stopped while arming: it closes at once, attach nothing
+                raise _StoppedArming
             port = IoPort.attach(hello["io"])
             ctl = shm.Segment.attach(hello["ctl"], hello["n_ctl"], np.int64)
             data = shm.Segment.attach(hello["data"], hello["n_data"], np.float64)
             clock = shm.Segment.attach(hello["clock"], hello["clock_words"], np.int64)
+            self._clock = clock.array
             if self.live is not None:
                 self.live.attach(Source(model, data.array, port, clock.array))
             self._sup, self._ctl = sup, ctl.array
@@ -317,20 +324,18 @@ class Supervisor:
             bridges = Bridges(cfg.can, cfg.ecu, cfg.zenoh, cfg.name, port.n_axles, hello["io"],
                               Path(self._tmp.name), self, port, self.commands)
             self.bridges = bridges
-            stopped_arming = self._term
-            if not stopped_arming:  # a stop while arming starts nothing more
-                bridges.start()
-                self.notifier.ready(f"armed: {cfg.name} on layout {cfg.layout}")
-            if (cfg.autostart or self._start_queued) and not stopped_arming:
+            bridges.start()
+            self.notifier.ready(f"armed: {cfg.name} on layout {cfg.layout}")
+            if cfg.autostart or self._start_queued:
                 self._start_queued = False
                 sup[F.SUP_START] = 1
             at = hello["step_at"]
             code, why, stats = self._watch(proc, sup, ctl.array,
                                            lambda: int(data.array[at]), parent)
-            if stopped_arming and code == EXIT_OK:
-                why = "stopped while arming"
             while parent.poll(0.5):
                 stats = parent.recv()
+        except _StoppedArming:
+            code, why, stats = self._closing(proc, parent, cfg.watchdog.close_timeout_s)
         except Exception as e:  # arm failure or a lost loop process: safe state first
             code, why = EXIT_FAULT, str(e)
         finally:
@@ -363,6 +368,7 @@ class Supervisor:
             if self.live is not None and data is not None:
                 self.live.detach(why or sup_state)
             sup_seg.close()
+            self._clock = None
             for seg in (port, ctl, data, clock):  # our mappings of the loop's segments
                 if seg is not None:
                     seg.close()
@@ -374,6 +380,21 @@ class Supervisor:
                             recording_path=str(rec_path) if rec_path else None,
                             rt=stats.get("stats", {}), events=stats.get("events", []))
         return code
+
+    def _closing(self, proc, conn, timeout: float) -> tuple[int, str, dict]:
+        """A loop process told to stop while it armed: it reports and closes without
+        running; wait for it (killed after timeout s)."""
+        proc.join(timeout)
+        stats: dict = {}
+        while conn.poll(0.5):
+            stats = conn.recv()
+        if proc.is_alive():
+            proc.kill()
+            return EXIT_FAULT, f"the loop process did not close in {timeout:g} s", stats
+        if proc.exitcode != EXIT_OK:
+            return EXIT_FAULT, f"loop process exit code {proc.exitcode} (stopped while " \
+                "arming)", stats
+        return EXIT_OK, "stopped while arming", stats
 
     def _watch(self, proc, sup, ctl, step, conn) -> tuple[int, str, dict]:
         """Until the loop process ends: heartbeat, watchdog, status, SIGTERM. The heartbeat
@@ -492,7 +513,12 @@ class Supervisor:
                       f"at its start)")
 
     def rt_stats(self) -> dict:
-        return {"steps": 0 if self._arming else int(self._sup[F.SUP_BEAT])}
+        """The zenoh bridge's ``telemetry/rt``: the loop's live RT counters (``rt_now``)
+        while a run is attached, else the steps."""
+        clock = None if self._arming else getattr(self, "_clock", None)
+        if clock is None:
+            return {"steps": 0 if self._arming else int(self._sup[F.SUP_BEAT])}
+        return rt_now(np.array(clock))
 
 
 def _state(sup) -> str:

@@ -195,7 +195,7 @@ def test_services_validate_like_the_zenoh_commands(live):
     assert srv.published["events"] >= 11
 
 
-def test_a_vanished_or_stalled_client_does_not_stop_the_others(live):
+def test_a_vanished_or_stalled_client_does_not_stop_the_others(live, capfd):
     srv = live[0]
 
     async def go():
@@ -222,6 +222,7 @@ def test_a_vanished_or_stalled_client_does_not_stop_the_others(live):
     # the reader kept its pace although one client reads nothing
     assert srv.published["scene"] - n0["scene"] >= 0.3 * 2 * 20 * 2.0
     assert srv.errors["read"] == 0
+    assert "Callback failed" not in capfd.readouterr().err  # every SDK callback answered
 
 
 def test_only_loopback_by_default():
