@@ -61,25 +61,16 @@ def test_short_soak_report():
     assert r["pass"] == all(g["pass"] for g in r["goals"].values())
 
 
-LOOP_ROWS = (
-    "simrt/runtime/loop.py Loop.run keeps every chunk's trace rows (rows.append(tr.rows[...]"
-    ".copy()), returned concatenated at the end) and the daemon's loop process "
-    "(runtime/supervisor.py _loop_main) discards them: ~48 MB per 10 min at the embedded "
-    "rate (52 columns x 200 rows/s), unbounded in a daemon run; runtime/ is not ours to edit")
-
-
 def test_loop_run_the_daemons_way_does_not_keep_the_whole_trace(single):
-    """Found by the soak (the loop process grew ~53 MB per 10 min): the memory a long
-    ``Loop.run`` holds, run as the daemon runs it (``keep_trace=False`` where the runtime
-    has it), must not grow with the number of steps. xfail while it has no such option."""
-    import inspect
+    """Found by the soak: the loop process grew ~53 MB per 10 min (Loop.run kept every
+    chunk's trace rows, 52 columns x 200 rows/s, which the daemon discarded; fixed beside us
+    in runtime/loop.py with ``keep_trace=False``). The memory a long ``Loop.run`` holds, run
+    as the daemon runs it, must not grow with the number of steps."""
     import tracemalloc
 
     from simrt.runtime import loop as L
     from tests.runtime.conftest import layout
 
-    kw = {"keep_trace": False} if "keep_trace" in inspect.signature(L.Loop.run).parameters \
-        else {}
     model, d0 = single
     loop = L.Loop(model, d0, layout("inline"), realtime=False)
     loop.arm()
@@ -89,11 +80,9 @@ def test_loop_run_the_daemons_way_does_not_keep_the_whole_trace(single):
         def probe(lp):
             held.append(tracemalloc.get_traced_memory()[0])
             return False
-        loop.run(40_000, 10, on_chunk=probe, chunk=400, **kw)
+        loop.run(40_000, 10, on_chunk=probe, chunk=400, keep_trace=False)
     finally:
         tracemalloc.stop()
         loop.close()
     grown = held[-1] - held[len(held) // 10]
-    if grown >= 100_000 and not kw:
-        pytest.xfail(LOOP_ROWS)
     assert grown < 100_000, f"{grown} bytes held more after {len(held)} chunks"
