@@ -13,6 +13,7 @@ from simrt.vehicle.model import Model, build
 from simrt.vehicle.track_cfg import TrackCfg, Zone, build_track
 from simrt.vehicle.vehicle_cfg import Vehicle, VehicleCfg, build_vehicle
 from simrt.wheelrail.laws import ContactLaw
+from simrt.wheelrail.pair_cfg import WheelRailCfg, wheelrail_from_cfg
 from simrt.wheelrail.profile_files import load_profile
 
 
@@ -22,6 +23,10 @@ def vehicle_of(spec: dict) -> Vehicle:
     vpath = Path(spec["vehicle_path"])
     cfg = validate(VehicleCfg, vpath, spec["vehicle"])
     veh = build_vehicle(cfg, vpath)
+    if spec.get("wheelrail") is not None:  # wheelrail. keys changed (nominal radius kept)
+        wr_path = resolve(vpath, cfg.wheelrail)
+        veh.wheelrail_cfg = validate(WheelRailCfg, wr_path, spec["wheelrail"])
+        veh.wheelrail = wheelrail_from_cfg(veh.wheelrail_cfg, wr_path)
     run = spec["run"]
     if run.get("cone_tan"):
         rc = veh.wheelrail_cfg.rail

@@ -20,8 +20,10 @@ A study TOML (``config/studies/*.toml``)::
     [[cases]]                         # and/or a list of change sets (product with the grid)
     "vehicle.primary.ky_n_m" = 2.0e4
 
-A dotted key starts with ``vehicle.`` (the vehicle TOML), ``track.`` (the track TOML) or
-``run.`` (the kind's parameters); list items by index (``track.section.0.length_m``). Every
+A dotted key starts with ``vehicle.`` (the vehicle TOML), ``wheelrail.`` (the wheel-rail
+TOML the vehicle names, e.g. ``wheelrail.rail.inclination``; its nominal radius stays),
+``track.`` (the track TOML) or ``run.`` (the kind's parameters); list items by index
+(``track.section.0.length_m``). Every
 point is validated against the same pydantic models that load the files, before any run:
 an unknown key, a value of the wrong type or a grid without points is a ``StudyError`` that
 names the study file and the key.
@@ -43,8 +45,9 @@ from simrt.config import ROOT, ConfigError, Strict, read_toml, resolve, validate
 from simrt.studies.kinds import KINDS, kind_of
 from simrt.vehicle.track_cfg import TrackCfg
 from simrt.vehicle.vehicle_cfg import VehicleCfg
+from simrt.wheelrail.pair_cfg import WheelRailCfg
 
-ROOTS = ("vehicle", "track", "run")
+ROOTS = ("vehicle", "wheelrail", "track", "run")
 # the code a run's result depends on (its content hash): the core, the models, the kinds
 CODE_DIRS = ("simrt/core", "simrt/wheelrail", "simrt/vehicle", "hil_bridge/can/ecu")
 CODE_FILES = ("simrt/config.py", "simrt/validate/dynamics.py", "hil_bridge/can/codec.py",
@@ -111,6 +114,7 @@ class Point:
     track: dict
     run: dict
     run_id: str = ""
+    wheelrail: dict | None = None  # the wheel-rail TOML's dict when a key changes it
 
 
 @dataclass
@@ -131,7 +135,8 @@ class Study:
         """What a worker needs to build and run the point (small: paths and dicts)."""
         return {"kind": self.cfg.kind, "run_id": p.run_id, "index": p.index,
                 "vehicle_path": str(self.vehicle_path), "track_path": str(self.track_path),
-                "vehicle": p.vehicle, "track": p.track, "run": p.run}
+                "vehicle": p.vehicle, "track": p.track, "run": p.run,
+                "wheelrail": p.wheelrail}
 
 
 def set_dotted(tree: dict, key: str, value) -> None:
@@ -203,13 +208,14 @@ def _check(model: type[BaseModel], data: dict, root: str, changes: dict, where: 
 
 
 def _file_hashes(vehicle_path: Path, vehicle: dict, track_path: Path, track: dict,
-                 where: str) -> dict:
-    """SHA-256 of every file a point's model reads besides the two TOMLs it carries."""
+                 where: str, wheelrail: dict | None = None) -> dict:
+    """SHA-256 of every file a point's model reads besides the TOMLs it carries (the
+    wheel-rail file's dict when a key changed it, else the file)."""
     files = {}
     wr_path = resolve(vehicle_path, vehicle["wheelrail"])
     files["vehicle.wheelrail"] = wr_path
     if wr_path.is_file():
-        wr = read_toml(wr_path)
+        wr = wheelrail if wheelrail is not None else read_toml(wr_path)
         for key in ("wheel", "wheel_right", "rail"):
             if isinstance(wr.get(key), dict) and "profile" in wr[key]:
                 files[f"{wr_path}: {key}.profile"] = resolve(wr_path, wr[key]["profile"])
@@ -220,6 +226,35 @@ def _file_hashes(vehicle_path: Path, vehicle: dict, track_path: Path, track: dic
         if not p.is_file():
             raise StudyError(f"{where}: {k}: {p}: file not found")
     return {k: hashlib.sha256(p.read_bytes()).hexdigest() for k, p in files.items()}
+
+
+def _wheelrail_tree(vpath: Path, vehicle: dict, where: str) -> dict:
+    """The wheel-rail TOML the vehicle names, as a dict (its profile paths made absolute)."""
+    rel = vehicle.get("wheelrail")
+    if not isinstance(rel, str):
+        raise StudyError(f"{where}: vehicle.wheelrail: a wheel-rail file is needed for "
+                         "wheelrail. keys")
+    wr_path = resolve(vpath, rel)
+    tree = read_toml(wr_path)
+    for key in ("wheel", "wheel_right", "rail"):
+        if isinstance(tree.get(key), dict) and isinstance(tree[key].get("profile"), str):
+            tree[key]["profile"] = str(resolve(wr_path, tree[key]["profile"]))
+    return tree
+
+
+def _check_wheelrail(vpath: Path, vehicle: dict, tree: dict, changes: dict, where: str):
+    """The changed wheel-rail dict against WheelRailCfg; its nominal radius must stay (the
+    vehicle's body heights are built from the file's)."""
+    wr_path = resolve(vpath, vehicle["wheelrail"])
+    new = _check(WheelRailCfg, tree, "wheelrail", changes, where, wr_path)
+    old = WheelRailCfg.model_validate(_wheelrail_tree(vpath, vehicle, where))
+    for side in ("wheel", "wheel_right"):
+        a, b = getattr(old, side), getattr(new, side)
+        if (a and a.nominal_radius_mm) != (b and b.nominal_radius_mm):
+            raise StudyError(f"{where}: wheelrail.{side}.nominal_radius_mm: cannot change "
+                             "in a study (the vehicle's heights come from it): use another "
+                             "wheel-rail file (vehicle.wheelrail)")
+    return new
 
 
 def code_hash() -> str:
@@ -236,7 +271,8 @@ def code_hash() -> str:
 def run_id(kind: str, p: Point, files: dict, code: str) -> str:
     """The content hash of a run's inputs: kind, configs, the files they read, the code."""
     blob = json.dumps({"kind": kind, "vehicle": p.vehicle, "track": p.track, "run": p.run,
-                       "files": files, "code": code}, sort_keys=True, default=str)
+                       "wheelrail": p.wheelrail, "files": files, "code": code},
+                      sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 
@@ -270,19 +306,27 @@ def load_study(path) -> Study:
         where = f"{path}: point {i}"
         trees = {"vehicle": copy.deepcopy(vbase), "track": copy.deepcopy(tbase),
                  "run": copy.deepcopy(cfg.run)}
-        for key, value in changes.items():
+        # the vehicle's changes first: they may name another wheel-rail file
+        order = sorted(changes, key=lambda k: k.split(".")[0] == "wheelrail")
+        for key in order:
             root, _, rest = key.partition(".")
             if not rest:
                 raise StudyError(f"{where}: {key}: give a key inside {root}")
+            if root == "wheelrail" and "wheelrail" not in trees:
+                trees["wheelrail"] = _wheelrail_tree(vpath, trees["vehicle"], where)
             try:
-                set_dotted(trees[root], rest, value)
+                set_dotted(trees[root], rest, changes[key])
             except KeyError as e:
                 raise StudyError(f"{where}: {key}: {e.args[0]}") from None
         _check(VehicleCfg, trees["vehicle"], "vehicle", changes, where, vpath)
+        wr = trees.get("wheelrail")
+        if wr is not None:
+            _check_wheelrail(vpath, trees["vehicle"], wr, changes, where)
         _check(TrackCfg, trees["track"], "track", changes, where, tpath)
         params = _check(kind.params, trees["run"], "run", changes, where, path)
-        p = Point(i, changes, trees["vehicle"], trees["track"], params.model_dump())
-        p.run_id = run_id(cfg.kind, p, _file_hashes(vpath, p.vehicle, tpath, p.track, where),
-                          study.code_hash)
+        p = Point(i, changes, trees["vehicle"], trees["track"], params.model_dump(),
+                  wheelrail=wr)
+        files = _file_hashes(vpath, p.vehicle, tpath, p.track, where, wr)
+        p.run_id = run_id(cfg.kind, p, files, study.code_hash)
         study.points.append(p)
     return study

@@ -81,3 +81,19 @@ def test_report_and_metrics_are_checked(tmp_path):
     p.write_text(p.read_text().replace('kind = "linear"', 'kind = "nonsense"'))
     with pytest.raises(StudyError, match="kind"):
         load_study(p)
+
+
+def test_wheelrail_keys_change_the_pair(tmp_path):
+    from simrt.studies.model import vehicle_of
+
+    veh = ROOT / "config" / "vehicles" / "single_wheelset.toml"
+    st = load_study(_study(tmp_path, veh,
+                           '"wheelrail.wheelset.flange_back_distance_mm" = [1357.0, 1360.0]'))
+    a, b = st.points
+    assert a.run_id != b.run_id and a.wheelrail["wheelset"]["flange_back_distance_mm"] == 1357
+    assert vehicle_of(st.spec(a)).wheelrail.flange_back_distance == pytest.approx(1.357)
+    for grid, words in (('"wheelrail.wheel.nominal_radius_mm" = [450.0]', "cannot change"),
+                        ('"wheelrail.wheelset.flange_mm" = [1.0]', "unknown key"),
+                        ('"wheelrail.rail.inclination" = ["steep"]', "wheelrail.rail")):
+        with pytest.raises(StudyError, match=words):
+            load_study(_study(tmp_path, veh, grid))
