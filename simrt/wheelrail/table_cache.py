@@ -14,6 +14,7 @@ compute them.
 from __future__ import annotations
 
 import hashlib
+import os
 import time
 from dataclasses import dataclass
 
@@ -147,7 +148,7 @@ def build(wr: WheelRail, side_id: int = LEFT, grid: Grid | None = None, use_cach
     build_s = time.perf_counter() - t0
     if use_cache:
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp_path = path.with_suffix(".tmp.npz")
+        tmp_path = path.with_suffix(f".{os.getpid()}.tmp.npz")  # builders in parallel
         np.savez(tmp_path, table=table, count=count, cells=cells, key=key, build_s=build_s)
         tmp_path.replace(path)
     return ContactTable(g, table, count, cells, y_nom, z_ref, key, build_s,
