@@ -396,8 +396,8 @@ class LiveServer:
         if safe and not ev["safe"]:
             self.event(LogLevel.Error, "rig outputs in their safe state")
         ev["safe"] = safe
-        if src.clock is not None:
-            over = int(src.clock[F.RT_OVERRUNS])
-            if over > ev["overruns"]:
+        if src.clock is not None:  # overruns: one line a second at most, with the count
+            over, now = int(src.clock[F.RT_OVERRUNS]), time.monotonic()
+            if over > ev["overruns"] and now - ev.get("overruns_t", -1e9) >= 1.0:
                 self.event(LogLevel.Warning, f"overruns: {over} (+{over - ev['overruns']})")
-                ev["overruns"] = over
+                ev["overruns"], ev["overruns_t"] = over, now
