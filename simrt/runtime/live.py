@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import ipaddress
 import json
+import os
 import threading
 import time
 from typing import Annotated
@@ -58,6 +59,7 @@ Hz = Annotated[float, Field(gt=0, le=200)]
 TOPICS = {"scene": "/simrt/scene", "tf": "/simrt/tf", "state": "/simrt/live/state",
           "contact": "/simrt/live/contact", "rt": "/simrt/live/rt", "events": "/simrt/events"}
 SERVICE_PREFIX = "/simrt/"
+NICE = 10  # the reader thread's niceness
 
 
 class FoxgloveCfg(Strict):
@@ -67,9 +69,9 @@ class FoxgloveCfg(Strict):
     host: str = "127.0.0.1"
     port: Annotated[int, Field(ge=0, lt=65536)] = 8765  # Foxglove's default; 0: any free
     allow_non_loopback: bool = False
-    scene_hz: Hz = 15.0
-    state_hz: Hz = 50.0
-    contact_hz: Hz = 20.0
+    scene_hz: Hz = 10.0
+    state_hz: Hz = 30.0
+    contact_hz: Hz = 10.0
     rt_hz: Hz = 2.0
     events_hz: Hz = 10.0  # how often the reader looks for events
     backlog: Annotated[int, Field(ge=16, le=100_000)] = 1024  # messages queued per client
@@ -175,9 +177,14 @@ class _Listener(ServerListener):
 class LiveServer:
     """The Foxglove server of one daemon (see the module docstring)."""
 
-    def __init__(self, cfg: FoxgloveCfg, rig: str, commands: Commands, status=None):
-        """status: a callable giving the daemon's status dict (for lifecycle events)."""
+    def __init__(self, cfg: FoxgloveCfg, rig: str, commands: Commands, status=None,
+                 avoid_cpus=()):
+        """status: a callable giving the daemon's status dict (for lifecycle events);
+        avoid_cpus: the cores the loop and its workers are pinned to, which the server's
+        threads keep off (when the host has another)."""
         self.cfg, self.rig, self.commands, self.status = cfg, rig, commands, status
+        free = set(os.sched_getaffinity(0)) - set(avoid_cpus)
+        self.cpus = free if free and avoid_cpus else None
         self.ctx = foxglove.Context()
         self._lock = threading.Lock()
         self._src: Source | None = None
@@ -204,16 +211,25 @@ class LiveServer:
                             ("rt", RT_SCHEMA)):
             self.ch[key] = Channel(TOPICS[key], schema=schema, message_encoding="json",
                                    context=c)
-        self.server = foxglove.start_server(
-            name=f"simrt {self.rig}", host=self.cfg.host, port=self.cfg.port, context=c,
-            capabilities=[Capability.Services], supported_encodings=["json"],
-            services=[self._service(cmd) for cmd in COMMANDS],
-            message_backlog_size=self.cfg.backlog, server_listener=_Listener(self))
+        mine = os.sched_getaffinity(0)
+        if self.cpus:  # the SDK's threads inherit the affinity they are created with
+            os.sched_setaffinity(0, self.cpus)
+        try:
+            self._start_server(c)
+        finally:
+            os.sched_setaffinity(0, mine)
         self.bound_port = self.server.port
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name="foxglove-live", daemon=True)
         self._thread.start()
         return self
+
+    def _start_server(self, c) -> None:
+        self.server = foxglove.start_server(
+            name=f"simrt {self.rig}", host=self.cfg.host, port=self.cfg.port, context=c,
+            capabilities=[Capability.Services], supported_encodings=["json"],
+            services=[self._service(cmd) for cmd in COMMANDS],
+            message_backlog_size=self.cfg.backlog, server_listener=_Listener(self))
 
     @property
     def port(self) -> int:
@@ -297,6 +313,12 @@ class LiveServer:
 
     # -- the reader ------------------------------------------------------------------------
     def _run(self) -> None:
+        try:  # the view yields to everything else, off the loop's cores where it can
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), NICE)
+            if self.cpus:
+                os.sched_setaffinity(threading.get_native_id(), self.cpus)
+        except OSError:
+            pass
         c = self.cfg
         rates = {"scene": c.scene_hz, "state": c.state_hz, "contact": c.contact_hz,
                  "rt": c.rt_hz, "events": c.events_hz}

@@ -35,7 +35,7 @@ from simrt.runtime.io import IoPort, Lifecycle
 from simrt.runtime.live import FoxgloveCfg, LiveServer, Source, rt_now
 from simrt.runtime.loop import Loop, reason
 from simrt.runtime.notify import Notifier, Watchdog
-from simrt.runtime.workers import host_layout, layout_path, load_layout
+from simrt.runtime.workers import cpus, host_layout, layout_path, load_layout
 from simrt.vehicle.sim import from_run, run_files
 
 EXIT_OK, EXIT_FAULT, EXIT_LOST = 0, 3, 4
@@ -255,7 +255,10 @@ class Supervisor:
         if not fc.enabled:
             return
         try:
-            self.live = LiveServer(fc, self.cfg.name, self.commands, self.status).start()
+            pinned = cpus(load_layout(layout_path(self.cfg.layout))) if \
+                self.cfg.mode == "realtime" else []
+            self.live = LiveServer(fc, self.cfg.name, self.commands, self.status,
+                                   avoid_cpus=[c for c in pinned if c is not None]).start()
         except Exception as e:
             self.live = None
             msg = f"[foxglove] {fc.host}:{fc.port}: the live view did not start: {e}"

@@ -259,9 +259,33 @@ def _subscriber(port: int, counts: dict, stop: threading.Event) -> None:
     asyncio.run(go())
 
 
-def loop_with_live(seconds: float = 10.0) -> dict:
+def loop_with_live(seconds: float = 10.0, pairs: int = 2) -> dict:
     """The embedded rig (Manchester wagon, table contact, 2 kHz; CAN off) without and with
-    the Foxglove live view and one client subscribed to everything."""
+    the Foxglove live view and one client subscribed to everything, ``pairs`` times
+    alternately (a shared host's lateness varies from run to run more than the view moves
+    it): each run's figures, and the ratios of the medians over the pairs."""
+    runs = [_live_pair(seconds) for _ in range(pairs)]
+    out = {"runs": runs}
+    for q in ("p50", "p99"):
+        med = {}
+        for name in ("without", "with"):
+            vals = [(r[name]["lateness_us"] or {}).get(q) for r in runs]
+            vals = [v for v in vals if v]
+            med[name] = float(np.median(vals)) if vals else None
+        out[f"lateness_{q}_us_median"] = med
+        out[f"lateness_{q}_ratio"] = (round(med["with"] / med["without"], 2)
+                                      if med["with"] and med["without"] else None)
+    last = runs[-1]["with"]
+    out["received_per_s"] = last.get("received_per_s")
+    out["received_kb_per_s"] = last.get("received_kb_per_s")
+    out["server_cpu_share"] = round(float(np.median([r["server_cpu_share"] for r in runs])), 3)
+    out["server_reader_cpu_share"] = round(float(np.median(
+        [r["with"]["server_reader_cpu_share"] for r in runs])), 3)
+    return out
+
+
+def _live_pair(seconds: float) -> dict:
+    """One run without and one with the live view (see ``loop_with_live``)."""
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         base = load_rig(ROOT / "config" / "rigs" / "embedded.toml")
@@ -301,11 +325,8 @@ def loop_with_live(seconds: float = 10.0) -> dict:
                                             for t, c in sorted(counts.items()) if c[0] > 1}
                 res["published"] = fox.get("published")
             out[name] = res
-    w, wo = out["with"], out["without"]
-    for q in ("p50", "p99"):
-        a, b = (w["lateness_us"] or {}).get(q), (wo["lateness_us"] or {}).get(q)
-        out[f"lateness_{q}_ratio"] = round(a / b, 2) if a and b else None
-    out["server_cpu_share"] = round(w["supervisor_cpu_share"] - wo["supervisor_cpu_share"], 3)
+    out["server_cpu_share"] = round(out["with"]["supervisor_cpu_share"]
+                                    - out["without"]["supervisor_cpu_share"], 3)
     return out
 
 
@@ -315,7 +336,7 @@ def hil(quick: bool = False) -> dict:
            "can_throughput": can_throughput(1.0 if quick else 3.0),
            "zenoh_command": zenoh_round_trip(50 if quick else 200),
            "loop_lateness": loop_with_bridges(sec),
-           "live_view": loop_with_live(sec)}
+           "live_view": loop_with_live(sec, 1 if quick else 3)}
     w, wo = res["loop_lateness"]["with"], res["loop_lateness"]["without"]
     res["goal"] = "the loop's lateness percentiles unchanged (within noise) with the bridges"
     res["lateness_p50_ratio"] = (round(w["lateness_us"]["p50"] / wo["lateness_us"]["p50"], 2)
