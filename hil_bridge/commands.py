@@ -23,6 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 COMMANDS = ("start", "stop", "status", "scenario", "set-adhesion")
 MODEL_CHANGING = frozenset({"scenario", "set-adhesion"})
 MAX_PAYLOAD = 64 * 1024
+OUTCOMES = ("accepted", "rejected", "failed")  # how a command ended (counted)
 
 
 class Handler(Protocol):
@@ -162,16 +163,15 @@ class Commands:
         self.listeners: list = []  # called (via, command, reply) after each command
         self._lock = threading.Lock()
         self._stats_lock = threading.Lock()
-        self._stats: dict[str, dict[str, int]] = {}
+        self._stats: dict[tuple[str, str], dict[str, int]] = {}  # (via, command) -> counts
 
     def stats(self, via: str | None = None) -> dict:
         """Per command ``accepted`` (dispatched, handler ok), ``rejected`` (malformed payload
         or refused by the lifecycle rule) and ``failed`` (handler returned not ok or
         raised), for one transport (``via``) or summed over all."""
         with self._stats_lock:
-            out = {c: {"accepted": 0, "rejected": 0, "failed": 0} for c in COMMANDS}
-            for (v, c), counts in ((tuple(k.split("|", 1)), n)
-                                   for k, n in self._stats.items()):
+            out = {c: dict.fromkeys(OUTCOMES, 0) for c in COMMANDS}
+            for (v, c), counts in self._stats.items():
                 if via is None or v == via:
                     for kind, n in counts.items():
                         out[c][kind] += n
@@ -179,8 +179,7 @@ class Commands:
 
     def _count(self, via: str, command: str, kind: str) -> None:
         with self._stats_lock:
-            row = self._stats.setdefault(f"{via}|{command}",
-                                         {"accepted": 0, "rejected": 0, "failed": 0})
+            row = self._stats.setdefault((via, command), dict.fromkeys(OUTCOMES, 0))
             row[kind] += 1
 
     def handle(self, command: str, raw: bytes | None, via: str = "direct") -> dict:

@@ -69,9 +69,7 @@ def add_scene(src, dst, hz: float = 10.0, look: Look | None = None) -> dict:
                                 "protobuf", FrameTransforms.get_schema().data)
         cur = int(d[model.adr[F.A_STEP]])
         n = 0
-        for target in range(cur - cur % every, last + 1, every):
-            if target < cur:
-                continue
+        for target in range(-(-cur // every) * every, last + 1, every):  # from cur, rounded up
             cur = advance(model, d, cur, target, inputs)
             t_ns = round(d[at_time] * 1e9)
             poses = scene.poses(d)

@@ -172,14 +172,8 @@ class Recorder:
             schema_name = schema_name or std_name
         if not schema_name:
             schema_name = json_schema.get("title") or topic
-        text = codec.encode(json_schema)
-        key = (schema_name, text)
-        if key not in self._schemas:
-            self._schemas[key] = self._w.register_schema(schema_name, "jsonschema", text)
-        cid = self._w.register_channel(topic, "json", self._schemas[key],
-                                       metadata=dict(metadata or {}))
-        self._channels[topic] = cid
-        return cid
+        return self.raw_channel(topic, "json", schema_name, "jsonschema",
+                                codec.encode(json_schema), metadata=metadata)
 
     def raw_channel(self, topic: str, message_encoding: str, schema_name: str,
                     schema_encoding: str, schema_data: bytes, *,

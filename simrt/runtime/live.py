@@ -52,7 +52,7 @@ from pydantic import Field, model_validator
 from hil_bridge.commands import COMMANDS, REPLY_SCHEMA, Commands, clean, dumps, request_schema
 from simrt.config import Strict
 from simrt.core import fields as F
-from simrt.runtime.loop import percentiles
+from simrt.runtime.loop import counters, percentiles
 from simrt.view.scene import Look, Scene, stamp
 
 Hz = Annotated[float, Field(gt=0, le=200)]
@@ -122,8 +122,7 @@ RT_SCHEMA = _schema("simrt.LiveRt", {
     "lateness_us": _PCT, "compute_us": _PCT,
     "window_lateness_us": _PCT, "window_compute_us": _PCT})
 
-STATUS_TEXT = {F.STATUS_NAN: "NaN/Inf in the state", F.STATUS_DERAIL: "derailment limit",
-               F.STATUS_LOSS: "a wheel out of contact", F.STATUS_KERNEL: "contact-kernel flag"}
+SEVERE = F.STATUS_NAN | F.STATUS_DERAIL  # status bits logged as errors, the others warnings
 
 
 class Source:
@@ -149,16 +148,16 @@ class Source:
         return self.copy
 
 
-def rt_now(words: np.ndarray) -> dict:
-    """The loop's RT counters from its shared words (``Loop.clock_spec``): steps, period,
-    overruns, missed periods, status bits, lateness and compute percentiles (µs) so far."""
+def clock_parts(words: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The loop's shared clock words (``Loop.clock_spec``) as (RT counters, compute
+    histogram, lateness histogram)."""
     n = len(F.RT_FIELDS)
-    rts, hc, hl = words[:n], words[n:n + F.RT_BINS], words[n + F.RT_BINS:]
-    return {"steps": int(rts[F.RT_STEPS]), "period_us": rts[F.RT_PERIOD_NS] / 1e3,
-            "overruns": int(rts[F.RT_OVERRUNS]), "missed_periods": int(rts[F.RT_MISSED]),
-            "status": int(rts[F.RT_STATUS]),
-            "lateness_us": {**percentiles(hl), "max": rts[F.RT_LATE_MAX_NS] / 1e3},
-            "compute_us": {**percentiles(hc), "max": rts[F.RT_COMPUTE_MAX_NS] / 1e3}}
+    return words[:n], words[n:n + F.RT_BINS], words[n + F.RT_BINS:]
+
+
+def rt_now(words: np.ndarray) -> dict:
+    """The loop's RT counters so far (``loop.counters``) from its shared clock words."""
+    return counters(*clock_parts(words))
 
 
 class _Listener(ServerListener):
@@ -232,8 +231,9 @@ class LiveServer:
             message_backlog_size=self.cfg.backlog, server_listener=_Listener(self))
 
     @property
-    def port(self) -> int:
-        return self.server.port
+    def port(self) -> int | None:
+        """The port the server is bound to (``[foxglove] port`` 0: the one it picked)."""
+        return self.bound_port
 
     def close(self) -> None:
         """Stop the reader and the server. Idempotent."""
@@ -383,13 +383,12 @@ class LiveServer:
     def rt_message(self, src: Source) -> dict:
         """The RT counters now, cumulative and over the window since the last message."""
         w = np.array(src.clock)  # one copy: counters and histograms
-        n = len(F.RT_FIELDS)
-        rts, hc, hl = w[:n], w[n:n + F.RT_BINS], w[n + F.RT_BINS:]
+        rts, hc, hl = clock_parts(w)
         now = time.monotonic()
-        prev, self._rt_prev = self._rt_prev, (now, rts.copy(), hc, hl)
+        prev, self._rt_prev = self._rt_prev, (now, rts, hc, hl)
         steps = int(rts[F.RT_STEPS])
         msg = {"t": float(src.data[int(src.model.adr[F.A_TIME])]), "step": steps,
-               **rt_now(w), "steps_per_s": None, "window_lateness_us": None,
+               **counters(rts, hc, hl), "steps_per_s": None, "window_lateness_us": None,
                "window_compute_us": None}
         if prev is not None:
             t0, r0, hc0, hl0 = prev
@@ -409,10 +408,11 @@ class LiveServer:
                 self.event(LogLevel.Info, f"state: {state}")
         out = src.port.read_outputs()
         status = int(out["status"]) if np.isfinite(out["status"]) else 0
-        for bit, text in STATUS_TEXT.items():
+        for k, (_name, _unit, text) in enumerate(F.STATUS_BITS):
+            bit = 1 << k
             if status & bit and not ev["status"] & bit:
-                self.event(LogLevel.Error if bit in (F.STATUS_NAN, F.STATUS_DERAIL)
-                           else LogLevel.Warning, f"status at t = {out['time']:.3f} s: {text}")
+                self.event(LogLevel.Error if bit & SEVERE else LogLevel.Warning,
+                           f"status at t = {out['time']:.3f} s: {text}")
         ev["status"] = status
         safe = src.port.read_rig().get("safe", 0.0) >= 0.5
         if safe and not ev["safe"]:

@@ -282,6 +282,16 @@ def percentiles(hist: np.ndarray, qs=(50.0, 99.0, 99.9)) -> dict:
     return {f"p{q:g}": float(np.searchsorted(cum, q / 100.0 * total) + 1) for q in qs}
 
 
+def counters(rts: np.ndarray, hc: np.ndarray, hl: np.ndarray) -> dict:
+    """What a reader reports of the RT counters (RT_FIELDS) and the compute and lateness
+    histograms: steps, period, overruns, missed periods, status bits, percentiles (µs)."""
+    return {"period_us": rts[F.RT_PERIOD_NS] / 1e3, "steps": int(rts[F.RT_STEPS]),
+            "compute_us": {**percentiles(hc), "max": rts[F.RT_COMPUTE_MAX_NS] / 1e3},
+            "lateness_us": {**percentiles(hl), "max": rts[F.RT_LATE_MAX_NS] / 1e3},
+            "overruns": int(rts[F.RT_OVERRUNS]), "missed_periods": int(rts[F.RT_MISSED]),
+            "status": int(rts[F.RT_STATUS])}
+
+
 @dataclass
 class Loop:
     """One model on one layout through its lifecycle (see the module docstring)."""
@@ -524,11 +534,7 @@ class Loop:
                 if int(r[F.RT_LOST]) & (1 << k)]
         return {"layout": self.layout.name, "wait": self.layout.wait,
                 "mode": "realtime" if r[F.RT_PERIOD_NS] > 0 else "afap",
-                "period_us": r[F.RT_PERIOD_NS] / 1e3, "steps": int(r[F.RT_STEPS]),
-                "compute_us": {**percentiles(hc), "max": r[F.RT_COMPUTE_MAX_NS] / 1e3},
-                "lateness_us": {**percentiles(hl), "max": r[F.RT_LATE_MAX_NS] / 1e3},
-                "overruns": int(r[F.RT_OVERRUNS]), "missed_periods": int(r[F.RT_MISSED]),
-                "input_busy": int(r[F.RT_INPUT_BUSY]), "status": int(r[F.RT_STATUS]),
+                **counters(r, hc, hl), "input_busy": int(r[F.RT_INPUT_BUSY]),
                 "status_steps": {"nan": int(r[F.RT_N_NAN]), "derail": int(r[F.RT_N_DERAIL]),
                                  "contact_loss": int(r[F.RT_N_LOSS]),
                                  "kernel": int(r[F.RT_N_KERNEL])},

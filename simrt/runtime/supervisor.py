@@ -218,6 +218,7 @@ class Supervisor:
         self.bridges: Bridges | None = None  # while a run's bridges are up
         self.commands = Commands(self)  # behind the zenoh commands and the Foxglove services
         self.live: LiveServer | None = None  # the Foxglove live view, across re-arms
+        self._clock = None  # the loop's shared RT counters while a run is attached
 
     def _on_term(self, signum, frame):
         self._term = True
@@ -258,7 +259,7 @@ class Supervisor:
             pinned = cpus(load_layout(layout_path(self.cfg.layout))) if \
                 self.cfg.mode == "realtime" else []
             self.live = LiveServer(fc, self.cfg.name, self.commands, self.status,
-                                   avoid_cpus=[c for c in pinned if c is not None]).start()
+                                   avoid_cpus=pinned).start()
         except Exception as e:
             self.live = None
             msg = f"[foxglove] {fc.host}:{fc.port}: the live view did not start: {e}"
@@ -518,7 +519,7 @@ class Supervisor:
     def rt_stats(self) -> dict:
         """The zenoh bridge's ``telemetry/rt``: the loop's live RT counters (``rt_now``)
         while a run is attached, else the steps."""
-        clock = None if self._arming else getattr(self, "_clock", None)
+        clock = None if self._arming else self._clock
         if clock is None:
             return {"steps": 0 if self._arming else int(self._sup[F.SUP_BEAT])}
         return rt_now(np.array(clock))

@@ -15,7 +15,7 @@ from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from google.protobuf.json_format import MessageToDict
 
 SUBPROTOCOL = "foxglove.sdk.v1"
-OP_MESSAGE, OP_TIME, OP_SERVICE_REQUEST, OP_SERVICE_RESPONSE = 1, 2, 2, 3
+OP_MESSAGE, OP_SERVICE_REQUEST, OP_SERVICE_RESPONSE = 1, 2, 3  # binary opcodes (each way)
 
 
 class Client:

@@ -162,9 +162,7 @@ def zenoh_round_trip(n: int = 200) -> dict:
         def set_adhesion(self, mu, a, b):
             return False, "no"
 
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        zport = s.getsockname()[1]
+    zport = _free_port()
     br = ZenohBridge(local_config(zport), "bench", None, _H())
     br.start()
     ms = []
@@ -192,26 +190,32 @@ def loop_with_bridges(seconds: float = 10.0) -> dict:
     """The same rig (Manchester wagon, table contact, two-core, 2 kHz) without and with the
     CAN bridge, the reference ECU and the zenoh bridge."""
     out = {}
+    zport = _free_port()
     with tempfile.TemporaryDirectory() as tmp:
-        base = load_rig(ROOT / "config" / "rigs" / "embedded.toml")
-        run = base.run.model_copy(update={"duration_s": seconds, "stop_below_m_s": None})
-        with socket.socket() as s:
-            s.bind(("127.0.0.1", 0))
-            zport = s.getsockname()[1]
         for name, on in (("without", False), ("with", True)):
-            cfg = base.model_copy(update={
-                "run": run, "record": base.record.model_copy(update={"dir": tmp}),
-                "can": base.can.model_copy(update={"enabled": on}),
-                "ecu": base.ecu.model_copy(update={"wsp": on}),
-                "zenoh": base.zenoh.model_copy(update={"enabled": on,
-                                                       "listen_port": zport}),
-                "foxglove": base.foxglove.model_copy(update={"enabled": False})})
-            sup = Supervisor(cfg, env={}, out=Path(tmp))
+            sup = Supervisor(embedded_rig(seconds, tmp, can={"enabled": on}, ecu={"wsp": on},
+                                          zenoh={"enabled": on, "listen_port": zport},
+                                          foxglove={"enabled": False}),
+                             env={}, out=Path(tmp))
             sup.run()
-            rt = sup.summary["rt"]
-            out[name] = {"lateness_us": rt.get("lateness_us"), "compute_us": rt.get("compute_us"),
-                         "overruns": rt.get("overruns"), "steps": rt.get("steps")}
+            out[name] = _rt_figures(sup)
     return out
+
+
+def embedded_rig(seconds: float, out_dir, **sections):
+    """The embedded rig config running ``seconds`` s (no stop-below rule), recording into
+    out_dir; ``sections``: per config section (``can``, ``foxglove``, ...) its changed keys."""
+    base = load_rig(ROOT / "config" / "rigs" / "embedded.toml")
+    update = {"run": base.run.model_copy(update={"duration_s": seconds,
+                                                 "stop_below_m_s": None}),
+              "record": base.record.model_copy(update={"dir": str(out_dir)})}
+    update.update({k: getattr(base, k).model_copy(update=v) for k, v in sections.items()})
+    return base.model_copy(update=update)
+
+
+def _rt_figures(sup) -> dict:
+    rt = sup.summary["rt"]
+    return {k: rt.get(k) for k in ("lateness_us", "compute_us", "overruns", "steps")}
 
 
 def _free_port() -> int:
@@ -288,15 +292,10 @@ def _live_pair(seconds: float) -> dict:
     """One run without and one with the live view (see ``loop_with_live``)."""
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
-        base = load_rig(ROOT / "config" / "rigs" / "embedded.toml")
-        run = base.run.model_copy(update={"duration_s": seconds, "stop_below_m_s": None})
         for name, on in (("without", False), ("with", True)):
             port = _free_port()
-            cfg = base.model_copy(update={
-                "run": run, "record": base.record.model_copy(update={"dir": tmp}),
-                "can": base.can.model_copy(update={"enabled": False}),
-                "ecu": base.ecu.model_copy(update={"wsp": False}),
-                "foxglove": base.foxglove.model_copy(update={"enabled": on, "port": port})})
+            cfg = embedded_rig(seconds, tmp, can={"enabled": False}, ecu={"wsp": False},
+                               foxglove={"enabled": on, "port": port})
             counts: dict = {}
             stop = threading.Event()
             client = threading.Thread(target=_subscriber, args=(port, counts, stop),
@@ -310,9 +309,7 @@ def _live_pair(seconds: float) -> dict:
             stop.set()
             if on:
                 client.join(5)
-            rt = sup.summary["rt"]
-            res = {"lateness_us": rt.get("lateness_us"), "compute_us": rt.get("compute_us"),
-                   "overruns": rt.get("overruns"), "steps": rt.get("steps"),
+            res = {**_rt_figures(sup),
                    "supervisor_cpu_share": round((r1.ru_utime + r1.ru_stime - r0.ru_utime
                                                   - r0.ru_stime) / wall, 3)}
             if on:

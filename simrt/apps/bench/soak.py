@@ -33,9 +33,9 @@ from pathlib import Path
 
 import numpy as np
 
-from simrt.config import ROOT
+from simrt.apps.bench.hil import embedded_rig
 from simrt.runtime.shm import SHM_DIR
-from simrt.runtime.supervisor import Supervisor, load_rig
+from simrt.runtime.supervisor import Supervisor
 
 RSS_GOAL_MB_PER_10MIN = 1.0
 
@@ -209,13 +209,9 @@ def soak(duration: float = 600.0, period_s: float | None = None,
     """Run the soak (duration in s of running, after arming) and return its report."""
     period_s = period_s or float(np.clip(duration / 120.0, 0.5, 5.0))
     warmup_s = warmup_s if warmup_s is not None else float(np.clip(0.1 * duration, 5.0, 60.0))
-    base = load_rig(ROOT / "config" / "rigs" / "embedded.toml")
-    run = base.run.model_copy(update={"duration_s": duration, "stop_below_m_s": None})
     with tempfile.TemporaryDirectory(prefix="simrt-soak-") as tmp:
-        cfg = base.model_copy(update={
-            "run": run, "record": base.record.model_copy(update={"dir": tmp}),
-            "foxglove": base.foxglove.model_copy(update={"port": 0})})
-        sup = Supervisor(cfg, env={}, out=Path(tmp))
+        sup = Supervisor(embedded_rig(duration, tmp, foxglove={"port": 0}), env={},
+                         out=Path(tmp))
         sampler = Sampler(sup, Path(tmp), period_s, os.getpid())
         sampler.start()
         t0 = time.monotonic()
