@@ -29,6 +29,7 @@ from numba import njit
 
 from simrt.core import fields as F
 from simrt.core import geometry as G
+from simrt.core import stiff as SF
 from simrt.core import strips as S
 from simrt.core import table as TB
 from simrt.core import wear as WE
@@ -458,6 +459,9 @@ def _wheel(M, d, xo, dxo, w, side, stage):
                 status = F.STATUS_KERNEL
     if wearing:
         _wear(M, d, wheel, pair, patches, forces, n, v, wl)
+    if write and int(M.law[F.L_LOW_SPEED]) == F.L_LOW_SPEED_BOUNDED:
+        SF.wheel_damp(d[wl + F.SCR_DAMP:wl + F.SCR_DAMP + F.N_DAMP], side, pose, patches, forces, n,
+                      ox, oy, oz, v, M.law)
     # loads on the wheelset (track axes): forces and moments about the wheel origin
     wheel_force(side, pose, patches, forces, n, res)
     fx, fy, fz = res[0], res[1], res[2]
@@ -641,12 +645,47 @@ def finish(M, d, xo, dxo, stage):
             d[dxo + ts] = vy
             d[dxo + ts + 1] = (d[acc + nb * 6 + w] - ws[w, F.W_T_STIFF] * y
                                - ws[w, F.W_T_DAMP] * vy) / ws[w, F.W_T_MASS]
+    if int(M.law[F.L_LOW_SPEED]) == F.L_LOW_SPEED_BOUNDED:
+        _bound(M, d, xo, dxo, vdot, write)
     if write:
         vo = int(adr[F.A_OUT_VEH])
         d[vo + F.VO_S] = d[xo]
         d[vo + F.VO_V] = v
         d[vo + F.VO_ACCEL] = vdot
     return status
+
+
+@njit(cache=True)
+def _bound(M, d, xo, dxo, vdot, write):
+    """The wheelsets' creep-stiff modes bounded to the step (simrt.core.stiff): their modes
+    from the wheels' damping at stage 0, applied to every stage's accelerations (the
+    wheelset's six and its lateral track mass's)."""
+    bodies, ws = M.bodies, M.wheelsets
+    for w in range(ws.shape[0]):
+        b = int(ws[w, F.W_BODY])
+        so = int(bodies[b, F.B_STATE])
+        if so < 0:
+            continue
+        ts = int(ws[w, F.W_T_STATE])
+        m = SF.masses(bodies[b], ws[w, F.W_T_MASS] if ts >= 0 else 0.0)
+        wl, wr = _scratch(M, 2 * w), _scratch(M, 2 * w + 1)
+        o = wl + F.SCR_MODES
+        md = d[o:o + F.N_MODES]
+        if write:
+            SF.modes(d[wl + F.SCR_DAMP:wl + F.SCR_DAMP + F.N_DAMP],
+                     d[wr + F.SCR_DAMP:wr + F.SCR_DAMP + F.N_DAMP], md, m, M.scal[F.M_DT])
+        if d[o] == 0.0:  # its flag: no mode bounded this step
+            continue
+        acc, ref = md[SF.O_ACC:SF.O_ACC + SF.N], md[SF.O_REF:SF.O_REF + SF.N]
+        for i in range(6):
+            acc[i], ref[i] = d[dxo + so + 6 + i], 0.0
+        acc[6], ref[6] = d[dxo + ts + 1] if ts >= 0 else 0.0, 0.0
+        ref[4] = vdot / M.pairs[int(ws[w, F.W_KIND_L]), F.PR_R0]  # rolling: the spin follows V
+        SF.bound(acc, md, m, ref)
+        for i in range(6):
+            d[dxo + so + 6 + i] = acc[i]
+        if ts >= 0:
+            d[dxo + ts + 1] = acc[6]
 
 
 @njit(cache=True)

@@ -108,6 +108,9 @@ LAW_FIELDS = (
     ("wear_rail", "-", "1: accumulate the rail's wear too"),
     ("wear_nx", "-", "Hertz patches: FASTSIM elements along x of the wear pass"),
     ("wear_ny", "-", "Hertz patches: FASTSIM strips across of the wear pass"),
+    ("low_speed", "-", "creep-stiff wheelset modes faster than the step: bounded to it "
+                       "(simrt.core.stiff), or left to the explicit method",
+     ("bounded", "explicit")),
 )
 N_LAW = len(LAW_FIELDS)
 
@@ -385,6 +388,10 @@ N_KIN = len(KIN_FIELDS)
 # of the last search, the patches and forces of a later stage, and (contact_stages "moved")
 # the last search's patches, their count, 1 + the pair they were found on, and the copy
 # ``dynamics.keep`` takes of pose0, count, pair, searches and patches
+N_STIFF_DOF = 7  # a wheelset's six velocities and its track mass's (simrt.core.stiff)
+N_DAMP = 1 + (N_STIFF_DOF + 1) * 2 * MAX_PATCHES  # a wheel's creep damping terms
+# a wheelset's bounded modes: flag, scales, vectors, matrix work; accelerations, rolling, change
+N_MODES = 1 + N_STIFF_DOF * (4 + 2 * N_STIFF_DOF)
 SCRATCH_FIELDS = (
     ("pose", N_POSE, "m, rad", "wheel pose relative to its displaced rail (POSE_FIELDS)"),
     ("v_o", 3, "m/s", "velocity of the wheel origin relative to the rail (side-local)"),
@@ -392,6 +399,11 @@ SCRATCH_FIELDS = (
     ("loads", 6, "N, N m", "force and moment on the wheelset centre (track axes); the "
                            "lateral track mass takes the lateral force's reaction"),
     ("status", 1, "-", "STATUS bits of the wheel's contact"),
+    ("damp", N_DAMP, "-", "the wheel's creep damping on the N_STIFF_DOF velocities it acts "
+                          "on (its wheelset's six, the track mass's): count, then rate "
+                          "(N s/m) and direction per term (simrt.core.stiff)"),
+    ("modes", N_MODES, "-", "left wheel only: its wheelset's bounded creep modes this step "
+                       "(stiff.modes: flag, scales, vectors, work)"),
     ("pose0", N_POSE, "m, rad", "pose of the last search (or of the step's first stage)"),
     ("patch", MAX_PATCHES * N_PATCH, "-", "patches of a later stage (PATCH_FIELDS rows)"),
     ("force", MAX_PATCHES * N_FORCE, "-", "forces of a later stage (FORCE_FIELDS rows)"),

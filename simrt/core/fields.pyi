@@ -48,6 +48,9 @@ N_WEAR: int
 STATUS_BITS: tuple
 KIN_FIELDS: tuple
 N_KIN: int
+N_STIFF_DOF: int
+N_DAMP: int
+N_MODES: int
 SCRATCH_FIELDS: tuple
 CTL_LINE: int
 def lines(groups): ...
@@ -166,6 +169,9 @@ L_WEAR_CE: int
 L_WEAR_RAIL: int
 L_WEAR_NX: int
 L_WEAR_NY: int
+L_LOW_SPEED: int
+L_LOW_SPEED_BOUNDED: int
+L_LOW_SPEED_EXPLICIT: int
 C_FN: int
 C_FX: int
 C_FY: int
@@ -529,6 +535,8 @@ SCR_V_O: int
 SCR_W: int
 SCR_LOADS: int
 SCR_STATUS: int
+SCR_DAMP: int
+SCR_MODES: int
 SCR_POSE0: int
 SCR_PATCH: int
 SCR_FORCE: int

@@ -542,6 +542,8 @@ class Loop:
                 "degraded": bool(lost) or self.worker_losses > 0, "lost_workers": lost,
                 "worker_losses": self.worker_losses, "rejoined": self.rejoined,
                 "respawn_failed": list(self.pool.failed) if self.pool else [],
+                "standbys_used": self.pool.standbys_used if self.pool else 0,
+                "standby_failed": list(self.pool.standby_failed) if self.pool else [],
                 "workers": len(self.layout.workers), "state": self.state.name.lower(),
                 "end": reason(r[F.RT_REASON]),
                 "host": [{"name": a.name, "ok": a.ok, "detail": a.detail}

@@ -381,6 +381,9 @@ class Supervisor:
             sup_state = _state(sup)
             if self.live is not None and data is not None:
                 self.live.detach(why or sup_state)
+            # numpy views do not pin a mapping: what other threads read after the close
+            # (status(), the fault matrix's driver) is a copy, or None
+            self._sup, self._ctl = np.array(sup), None
             sup_seg.close()
             self._clock = None
             for seg in (port, ctl, data, clock):  # our mappings of the loop's segments

@@ -245,18 +245,22 @@ def _initial(model: Model, d: np.ndarray, s0: float, speed: float) -> None:
 
 
 @contextmanager
-def _pure(model: Model, standstill: bool = False):
+def _pure(model: Model, standstill: bool = False, raw: bool = True):
     """Derivatives within depend on the state only: every wheel searched (contact_stages
-    "every", no search carried from an earlier call), and with standstill V held at 0."""
-    scal = model.M.scal
-    kept = scal[F.M_SPEED_MODE], scal[F.M_CONTACT_STAGES]
+    "every", no search carried from an earlier call), and with standstill V held at 0. With
+    raw they are the physics' own: the creep modes not bounded to the step (law low_speed
+    "explicit", simrt.core.stiff), so a static solve or a linearisation does not see dt."""
+    scal, law = model.M.scal, model.M.law
+    kept = scal[F.M_SPEED_MODE], scal[F.M_CONTACT_STAGES], law[F.L_LOW_SPEED]
     scal[F.M_CONTACT_STAGES] = F.M_CONTACT_STAGES_EVERY
+    if raw:
+        law[F.L_LOW_SPEED] = F.L_LOW_SPEED_EXPLICIT
     if standstill:
         scal[F.M_SPEED_MODE] = F.M_SPEED_MODE_PRESCRIBED
     try:
         yield
     finally:
-        scal[F.M_SPEED_MODE], scal[F.M_CONTACT_STAGES] = kept
+        scal[F.M_SPEED_MODE], scal[F.M_CONTACT_STAGES], law[F.L_LOW_SPEED] = kept
 
 
 def _pure_deriv(model: Model, d: np.ndarray) -> None:

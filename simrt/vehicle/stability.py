@@ -70,7 +70,9 @@ def step_limit(model, d: np.ndarray, eps: float = 1e-7) -> StepLimit:
     x = w[xo:xo + n]
     x0 = x.copy()
     jac = np.zeros((n, n))
-    with _pure(model):  # every evaluation searches: a function of the state only
+    # every evaluation searches (a function of the state only), with the creep modes as the
+    # run integrates them (bounded to its step unless the law says "explicit")
+    with _pure(model, raw=False):
         for i in range(n):
             h = eps * max(1.0, abs(x0[i]))
             x[i] = x0[i] + h

@@ -61,6 +61,8 @@ class ContactLaw(Strict):
     wear_rail: bool = False
     wear_nx: Annotated[int, Field(ge=2, le=100)] = 10  # Hertz patches: the wear pass
     wear_ny: Annotated[int, Field(ge=2, le=100)] = 10
+    # creep-stiff modes beyond the step (below ~10 m/s at 0.5 ms): bounded (simrt.core.stiff)
+    low_speed: Literal["bounded", "explicit"] = "bounded"
 
     @model_validator(mode="after")
     def _table(self):
@@ -113,6 +115,7 @@ class ContactLaw(Strict):
             p[getattr(F, "L_" + k.upper())] = v
         p[F.L_WEAR_RAIL] = float(self.wear_rail)
         p[F.L_WEAR_NX], p[F.L_WEAR_NY] = self.wear_nx, self.wear_ny
+        p[F.L_LOW_SPEED] = F.code(F.LAW_FIELDS, "low_speed", self.low_speed)
         return p
 
     def table(self) -> np.ndarray:

@@ -90,7 +90,7 @@ def test_every_layout_gives_the_inline_bits(wagon, name):
 @pytest.mark.realtime
 def test_killed_worker_is_lost_its_wheels_go_inline_same_bits(wagon):
     lay = layout("two-core", policy=layout("two-core").policy.model_copy(
-        update={"afap_loss_timeout_s": 0.2}))
+        update={"afap_loss_timeout_s": 0.2, "standby": False}))
     killed = []
 
     def kill(loop):
@@ -128,7 +128,7 @@ def test_a_stalled_worker_is_killed_before_its_wheels_go_inline(wagon):
     """SIGSTOP (a stall, not a death): evicted after the timeout and killed, so it cannot
     write into the shared Data when it would wake up; the bits stay the inline ones."""
     lay = layout("two-core", policy=layout("two-core").policy.model_copy(
-        update={"afap_loss_timeout_s": 0.2}))
+        update={"afap_loss_timeout_s": 0.2, "standby": False}))
     stalled = []
 
     def stall(loop):
@@ -147,17 +147,22 @@ def test_a_stalled_worker_is_killed_before_its_wheels_go_inline(wagon):
 
 
 @pytest.mark.realtime
-@pytest.mark.parametrize("name,victim", [("two-core", 0), ("rtcontact-8core", 3)])
-def test_respawn_replaces_a_lost_worker_and_hands_its_wheels_back(wagon, name, victim):
+@pytest.mark.parametrize("name,victim,standby", [("two-core", 0, False),
+                                                 ("two-core", 0, True),
+                                                 ("rtcontact-8core", 3, True)])
+def test_respawn_replaces_a_lost_worker_and_hands_its_wheels_back(wagon, name, victim,
+                                                                   standby):
     """Policy respawn: the killed worker's wheels go inline, a replacement starts, serves
     nothing while the other workers go on (X_BUSY) and takes its wheels back once ready;
-    the bits stay the inline ones throughout."""
+    the bits stay the inline ones throughout. With the hot standby (the default) the
+    replacement is the standby, back within a few chunks, and a new standby waits behind."""
     import time
 
     from simrt.runtime import shm
 
     pol = layout(name).policy.model_copy(update={"afap_loss_timeout_s": 0.2,
-                                                 "worker_loss": "respawn"})
+                                                 "worker_loss": "respawn",
+                                                 "standby": standby})
     lay = layout(name, wait="yield", policy=pol)
     seen = {"killed": None, "beats_after": 0}
 
@@ -166,11 +171,15 @@ def test_respawn_replaces_a_lost_worker_and_hands_its_wheels_back(wagon, name, v
     def step(loop):
         beats = int(loop.ctl.array[base + F.WK_BEATS])
         if seen["killed"] is None and loop.rts[F.RT_STEPS] >= 10:
+            seen["standby"] = loop.pool.standby_pid()
             seen["killed"] = loop.pool.pids()[victim]
+            seen["at"] = time.monotonic()
             os.kill(seen["killed"], signal.SIGKILL)
         elif ("worker-rejoined", lay.workers[victim].name) in loop.events:
             seen["beats_after"] = beats  # the replacement's own count, from 0
             seen["pids"] = loop.pool.pids()
+            seen.setdefault("back_s", time.monotonic() - seen["at"])
+            seen["used"] = loop.pool.standbys_used
         elif ("worker-lost", lay.workers[victim].name) in loop.events:
             # the replacement is starting (respawn marked it so with the loss): chunks go on
             # without it, paced (afap is too quick) so that its start overlaps the run; half
@@ -190,6 +199,12 @@ def test_respawn_replaces_a_lost_worker_and_hands_its_wheels_back(wagon, name, v
     assert stats["lost_workers"] == [] and stats["degraded"]  # degraded for a while
     assert seen["beats_after"] > 0 and seen["killed"] not in seen["pids"]
     assert sha == _reference(wagon, n)
+    if standby:
+        assert seen["standby"] is not None and seen["pids"][victim] == seen["standby"]
+        assert seen["back_s"] < 3.0, seen  # a fresh spawn: 6-11 s on a loaded 2-core host
+        assert seen["used"] == 1
+    else:
+        assert seen["standby"] is None
 
 
 def test_host_layout_leaves_a_core_for_the_rest():
