@@ -141,20 +141,29 @@ def cpus(layout: LayoutCfg) -> list[int]:
 WAKE_MARGIN_NS = 30_000  # an idle worker wakes this long before the next deadline
 
 
-def _worker_main(k, M, data_name, n_data, ctl_name, n_ctl, wheels, spin, cpu, priority):
-    """Entry of a spawned worker: pin, attach, serve until quit (runs in the child)."""
-    with warnings.catch_warnings():  # the supervisor reports the host's limits once
+def _pin(cpu, priority) -> None:
+    """A worker's core and FIFO priority (the supervisor reports the host's limits once)."""
+    with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         if cpu is not None:
             rt.set_affinity([cpu])
         rt.set_fifo(priority)
+
+
+def _serve_as(k, M, data, ctl, wheels, spin):
+    """Serve as worker k until quit, its pid in its control line; exit status 0 when told
+    to quit, 1 when evicted (its state set to gone) or orphaned."""
+    ctl[shm.worker_base(k) + F.WK_PID] = os.getpid()
+    serve(M, data, ctl, k, np.asarray(wheels, dtype=np.int64), spin, WAKE_MARGIN_NS)
+    raise SystemExit(0 if ctl[F.X_CMD] == F.X_CMD_QUIT else 1)
+
+
+def _worker_main(k, M, data_name, n_data, ctl_name, n_ctl, wheels, spin, cpu, priority):
+    """Entry of a spawned worker: pin, attach, serve until quit (runs in the child)."""
+    _pin(cpu, priority)
     data = shm.Segment.attach(data_name, n_data, np.float64)
     ctl = shm.Segment.attach(ctl_name, n_ctl, np.int64)
-    ctl.array[shm.worker_base(k) + F.WK_PID] = os.getpid()
-    serve(M, data.array, ctl.array, k, np.asarray(wheels, dtype=np.int64), spin,
-          WAKE_MARGIN_NS)
-    # told to quit: status 0; evicted (its state set to gone) or orphaned: status 1
-    raise SystemExit(0 if ctl.array[F.X_CMD] == F.X_CMD_QUIT else 1)
+    _serve_as(k, M, data.array, ctl.array, wheels, spin)
 
 
 def _standby_main(conn, M, data_name, n_data, ctl_name, n_ctl, slots, spin, cpus_free):
@@ -184,15 +193,8 @@ def _standby_main(conn, M, data_name, n_data, ctl_name, n_ctl, slots, spin, cpus
     except (EOFError, OSError):  # the pool closed first
         raise SystemExit(0) from None
     wheels, cpu, priority = slots[k]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        if cpu is not None:
-            rt.set_affinity([cpu])
-        rt.set_fifo(priority)
-    ctl.array[shm.worker_base(k) + F.WK_PID] = os.getpid()
-    serve(M, data.array, ctl.array, k, np.asarray(wheels, dtype=np.int64), spin,
-          WAKE_MARGIN_NS)
-    raise SystemExit(0 if ctl.array[F.X_CMD] == F.X_CMD_QUIT else 1)
+    _pin(cpu, priority)
+    _serve_as(k, M, data.array, ctl.array, wheels, spin)
 
 
 def _end_standby(proc: BaseProcess, conn, wait_s: float = 5.0) -> None:
@@ -220,7 +222,6 @@ class Pool:
         self._spawning: dict[int, BaseProcess | Exception | None] = {}
         self.failed: list[str] = []  # replacements that did not start
         self._standby: tuple[BaseProcess, object] | None = None  # (process, its pipe)
-        self._taken: list = []  # the pipes of standbys that took a worker's place
         self._cpus_free = sorted(os.sched_getaffinity(0))  # before the loop pins itself
         self.standbys_used = 0
         self.standby_failed: list[str] = []  # standbys that died or did not start
@@ -250,7 +251,7 @@ class Pool:
         return p
 
     def _spawn_standby(self) -> None:
-        """Spawn the next hot standby (``_standby_main``); it reports ready on its pipe."""
+        """Spawn the hot standby (``_standby_main``); it reports ready on its pipe."""
         ctx = mp.get_context("spawn")
         mine, theirs = ctx.Pipe()
         prio = self.layout.realtime.worker_priority if self.realtime else 0
@@ -305,8 +306,8 @@ class Pool:
 
     def respawn(self, k: int) -> None:
         """Start a replacement for lost worker k (reaped): the hot standby where there is
-        one (and a new standby behind it), else a fresh process from a helper thread; it
-        serves nothing until ``rejoin`` hands its wheels back."""
+        one (the first loss of a run), else a fresh process from a helper thread; it serves
+        nothing until ``rejoin`` hands its wheels back."""
         if k in self._spawning:
             return
         base = shm.worker_base(k)
@@ -319,12 +320,12 @@ class Pool:
                 if not sb[0].is_alive():
                     raise OSError(f"exited with code {sb[0].exitcode}")
                 sb[1].send(k)
-            except OSError as e:  # dead or its pipe broken: a fresh spawn, a new standby
+            except OSError as e:  # dead or its pipe broken: a fresh spawn
                 self.standby_failed.append(f"for {self.layout.workers[k].name}: {e}")
                 _end_standby(*sb, wait_s=0.0)
             else:
+                sb[1].close()  # it has its index; it reads the pipe no more
                 self._spawning[k] = sb[0]
-                self._taken.append(sb[1])
                 self.standbys_used += 1
                 return
         self._spawning[k] = None
@@ -390,9 +391,6 @@ class Pool:
                 p.join(5)
         self.procs = []
         self._drop_standby()
-        for conn in self._taken:
-            conn.close()
-        self._taken = []
 
 
 def host_layout(spare: int = 1, avail: set[int] | None = None) -> str:
