@@ -18,6 +18,7 @@ import re
 import time
 from pathlib import Path
 
+import dask
 from distributed import Client, LocalCluster, as_completed
 from rich.console import Console
 from rich.progress import (
@@ -40,6 +41,14 @@ ADDRESS = re.compile(r"^tcp://[A-Za-z0-9.\-\[\]:]+:\d{1,5}$")
 ARTEFACTS = ("plot", "mcap")  # per-run files a run's metrics may name (table columns)
 CONNECT_TIMEOUT_S = 5.0
 WORKERS_TIMEOUT_S = 30.0
+# A local cluster's housekeeping, eased for runs that hold a core for seconds: on a small
+# host the workers share their cores with the scheduler, the nannies and this driver. Off:
+# the statistical profiler (a stack sample every 10 ms per worker); slower: the event loops'
+# health ticks (20 ms), the system monitors (0.5 s) and the nannies' memory checks (0.1 s).
+LOCAL_CONFIG = {"distributed.worker.profile.enabled": False,
+                "distributed.admin.tick.interval": "200ms",
+                "distributed.admin.system-monitor.interval": "2s",
+                "distributed.worker.memory.monitor-interval": "1s"}
 
 
 def default_out(study: Study) -> Path:
@@ -68,11 +77,12 @@ def open_client(scheduler: str | None, workers: int):
         raise StudyError(f"--workers {workers}: want at least 1")
     # loopback only; the dashboard off (the scheduler's HTTP server keeps its health
     # routes, on a free port: no clash with another cluster's 8787)
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                           scheduler_kwargs={"dashboard": False},
-                           silence_logs=logging.CRITICAL)  # a run's error is its record's
-    return Client(cluster), cluster
+    with dask.config.set(LOCAL_CONFIG):  # the nannies hand it to their workers
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                               scheduler_kwargs={"dashboard": False},
+                               silence_logs=logging.CRITICAL)  # a run's error: its record
+        return Client(cluster), cluster
 
 
 def _write(path: Path, obj) -> None:

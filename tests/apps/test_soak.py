@@ -25,6 +25,18 @@ def test_analyse_fits_growth_and_descriptors():
     assert out["loop"]["fd_leak"] == 3 and out["loop"]["samples"] == 29
     assert out["supervisor"]["rss_growth_mb_per_10min"] == 0.0
     assert out["supervisor"]["fd_leak"] == 0
+    assert out["supervisor"]["rss_largest_step_mb"] == 0.0
+    assert out["supervisor"]["rss_largest_step_at_s"] is None
+    assert out["loop"]["rss_largest_step_mb"] == pytest.approx(2048 * 2 / 600 / 1024, abs=1e-3)
+
+
+def test_analyse_tells_a_one_off_step_from_a_slope():
+    # flat, then 1.9 MB at once at 40 s, flat again: the fit sees growth, the step says when
+    rows = [(t, "supervisor", 1, 2000 + 1900 * (t >= 40), 1000, 0, 5) for t in range(0, 61, 2)]
+    out = S.analyse(rows, warmup_s=0)["supervisor"]
+    assert out["rss_growth_mb_per_10min"] > 1.0
+    assert out["rss_largest_step_mb"] == pytest.approx(1900 / 1024, abs=1e-3)
+    assert out["rss_largest_step_at_s"] == 40.0
 
 
 def test_descendants_and_roles_from_proc():
@@ -38,6 +50,25 @@ def test_descendants_and_roles_from_proc():
     finally:
         child.kill()
         child.wait()
+
+
+class _Running:
+    def status(self):
+        return {"state": "running"}
+
+
+def test_sampler_keeps_rows_in_its_buffers_and_says_when_full(tmp_path):
+    (tmp_path / "a.mcap").write_bytes(b"x" * 1000)
+    sm = S.Sampler(_Running(), tmp_path, 0.02, os.getpid(), samples=3)
+    sm.start()
+    wait_until(lambda: sm.full, 10)
+    sm.halt.set()
+    sm.join(5)
+    rows = sm.rows
+    assert len(rows) == 3 * S.MAX_PROCS and sm.n_rec == 3  # this process: one row a time
+    assert rows[0][1:3] == ("supervisor", os.getpid()) and rows[0][3] > 0
+    assert all(isinstance(v, int) for v in rows[0][2:])
+    assert sm.rec[0][1] == 1000 and [r[0] for r in rows[:3]] == sorted(r[0] for r in rows[:3])
 
 
 @pytest.mark.realtime

@@ -10,6 +10,7 @@ import sys
 import time
 from pathlib import Path
 
+import dask
 import pyarrow.parquet as pq
 import pytest
 
@@ -62,6 +63,9 @@ def local(tmp_path_factory):
     client, cluster = open_client(None, 2)
     try:
         assert len(client.scheduler_info()["workers"]) == 2
+        # the local cluster's eased housekeeping reached the worker processes
+        got = client.run(dask.config.get, "distributed.worker.profile.enabled")
+        assert list(got.values()) == [False, False]
         summary = run_study(study, out, client=client, progress=False)
     finally:
         client.close()

@@ -11,7 +11,9 @@ folder (removed at the end; its size is reported).
 
 A sampler thread reads every ``period_s`` seconds, for the supervisor (this process) and
 each of its descendants (``/proc/<pid>/task/*/children``): VmRSS, RssAnon and RssShmem
-(``/proc/<pid>/status``), open descriptors (``/proc/<pid>/fd``), and the recording's size.
+(``/proc/<pid>/status``), open descriptors (``/proc/<pid>/fd``), and the recording's size,
+into buffers allocated and written through before the run (the sampler lives in the
+supervisor it measures: a list growing per sample added 0.35 MB per 10 min to it).
 After the warm-up (``warmup_s`` once the loop runs) it fits RSS against time per process
 (least squares, MB per 10 min) and takes the descriptor change (last sample minus first).
 The run's summary gives the ring drops, overruns and CAN stale events (per minute of run).
@@ -20,7 +22,9 @@ Goals: RSS growth < 1 MB per 10 min per process, 0 drops, 0 leaked descriptors.
 Reading the fit: RssShmem grows while a process first touches the pages of its shared
 segments (the recorder's rings, ~20 MB, wrap in 40-80 s), bounded; RssAnon growth is the
 private heap. Memory freed before the run (the model and table build) is reused before
-RSS grows, so a short soak can hide a slow leak: run the default 600 s for the goals.
+RSS grows, so a short soak can hide a slow leak: run the default 600 s for the goals. The
+largest rise between two samples (``rss_largest_step_mb``, when: ``rss_largest_step_at_s``)
+tells a one-off (a heap extended once: a step, flat either side) from a leak (a slope).
 """
 
 from __future__ import annotations
@@ -38,6 +42,7 @@ from simrt.runtime.shm import SHM_DIR
 from simrt.runtime.supervisor import Supervisor
 
 RSS_GOAL_MB_PER_10MIN = 1.0
+MAX_PROCS = 32  # processes sampled at one time, at most (the daemon has about 7)
 
 
 def _children(pid: int) -> list[int]:
@@ -125,14 +130,43 @@ class Sampler(threading.Thread):
     rows of (t_s since the loop runs, name, pid, VmRSS kB, RssAnon kB, RssShmem kB, fds),
     and the recording folder's size."""
 
-    def __init__(self, sup: Supervisor, rec_dir: Path, period_s: float, root: int):
+    def __init__(self, sup: Supervisor, rec_dir: Path, period_s: float, root: int,
+                 samples: int = 1000):
+        """samples: how many sampling times to hold (each: up to MAX_PROCS processes); the
+        buffers are written through up front, so that the sampler's own memory (it lives
+        in the supervisor it measures) does not grow while it samples."""
         super().__init__(name="soak-sampler", daemon=True)
         self.sup, self.rec_dir, self.period_s, self.root = sup, rec_dir, period_s, root
         self.halt = threading.Event()
-        self.rows: list[tuple] = []
-        self.rec: list[tuple[float, int]] = []
+        # rows: t_s, role index (self.names), pid, VmRSS kB, RssAnon kB, RssShmem kB, fds
+        self._rows = np.full((samples * MAX_PROCS, 7), np.nan)
+        self._rec = np.full((samples, 2), np.nan)
+        self.n_rows = self.n_rec = 0
+        self.full = False  # a buffer filled up: the later samples were not kept
+        self.names: list[str] = []
         self.roles: dict[int, str] = {root: "supervisor"}
         self.t_run: float | None = None  # monotonic s when the loop was first seen running
+
+    @property
+    def rows(self) -> list[tuple]:
+        """The process samples: (t_s, name, pid, VmRSS kB, RssAnon kB, RssShmem kB, fds)."""
+        return [(r[0], self.names[int(r[1])], int(r[2]), *(int(v) for v in r[3:]))
+                for r in self._rows[:self.n_rows]]
+
+    @property
+    def rec(self) -> list[tuple[float, int]]:
+        """The recording folder's size: (t_s, bytes)."""
+        return [(r[0], int(r[1])) for r in self._rec[:self.n_rec]]
+
+    def _keep(self, t: float, name: str, pid: int, kb: dict, fds: int) -> None:
+        if self.n_rows == len(self._rows):
+            self.full = True
+            return
+        if name not in self.names:
+            self.names.append(name)
+        self._rows[self.n_rows] = (t, self.names.index(name), pid, kb["VmRSS"],
+                                   kb.get("RssAnon", 0), kb.get("RssShmem", 0), fds)
+        self.n_rows += 1
 
     def _state(self) -> str:
         try:
@@ -156,9 +190,10 @@ class Sampler(threading.Thread):
                     self.roles[pid] = role(pid, parent, self.roles)
                 kb, fds = _status_kb(pid), _fds(pid)
                 if "VmRSS" in kb and fds is not None:
-                    self.rows.append((t, self.roles[pid], pid, kb["VmRSS"],
-                                      kb.get("RssAnon", 0), kb.get("RssShmem", 0), fds))
-            self.rec.append((t, _dir_bytes(self.rec_dir)))
+                    self._keep(t, self.roles[pid], pid, kb, fds)
+            if self.n_rec < len(self._rec):
+                self._rec[self.n_rec] = (t, _dir_bytes(self.rec_dir))
+                self.n_rec += 1
 
 
 def _slope_mb_per_10min(t: np.ndarray, kb: np.ndarray) -> float | None:
@@ -184,6 +219,9 @@ def analyse(rows: list[tuple], warmup_s: float) -> dict:
         if a.size == 0:
             continue
         t, rss, anon, shmem, fds = a[:, 0], a[:, 1], a[:, 2], a[:, 3], a[:, 4]
+        rises = np.diff(rss)
+        at = int(np.argmax(rises)) if rises.size else 0
+        step = max(float(rises[at]), 0.0) if rises.size else 0.0
         label = name if sum(1 for k in keys if k[0] == name) == 1 else f"{name}:{pid}"
         out[label] = {
             "pid": pid, "samples": int(t.size), "span_s": round(float(np.ptp(t)), 1),
@@ -194,6 +232,10 @@ def analyse(rows: list[tuple], warmup_s: float) -> dict:
             "shmem_growth_mb_per_10min": _round(_slope_mb_per_10min(t, shmem)),
             # the same fits over the second half: a leak keeps its slope, a warm-up fades
             "rss_growth_2nd_half_mb_per_10min": _round(_slope_mb_per_10min(*_half(t, rss))),
+            # the largest rise between two samples, and when: a one-off (a heap extended
+            # once) reads as a step with flat parts either side, a leak as a slope
+            "rss_largest_step_mb": round(float(step) / 1024, 3),
+            "rss_largest_step_at_s": round(float(t[at + 1]), 1) if step > 0 else None,
             "anon_growth_2nd_half_mb_per_10min": _round(_slope_mb_per_10min(*_half(t, anon))),
             "fds_start": int(fds[0]), "fds_end": int(fds[-1]),
             "fd_leak": int(fds[-1] - fds[0])}
@@ -212,7 +254,8 @@ def soak(duration: float = 600.0, period_s: float | None = None,
     with tempfile.TemporaryDirectory(prefix="simrt-soak-") as tmp:
         sup = Supervisor(embedded_rig(duration, tmp, foxglove={"port": 0}), env={},
                          out=Path(tmp))
-        sampler = Sampler(sup, Path(tmp), period_s, os.getpid())
+        sampler = Sampler(sup, Path(tmp), period_s, os.getpid(),
+                          samples=int(duration / period_s) + 64)
         sampler.start()
         t0 = time.monotonic()
         code = sup.run()
@@ -259,6 +302,7 @@ def report(summary: dict, code: int, sampler: Sampler, duration: float, period_s
                     "WSP brake to standstill, then standing braked; live view on, no client",
         "sample_period_s": period_s, "warmup_s": warmup_s,
         "sampled_s": round(max((r[0] for r in sampler.rows), default=0.0), 1),
+        "sampler_full": sampler.full,
         "steps": steps, "run_minutes": round(minutes, 3),
         "processes": procs,
         "rss_growth_mb_per_10min": growth, "fd_leak": leaks,
