@@ -80,6 +80,9 @@ def test_short_soak_report():
     assert r["steps"] == 40000 and r["run_minutes"] == pytest.approx(1 / 3, rel=1e-3)
     names = set(r["processes"])
     assert {"supervisor", "loop", "recorder", "can_bridge", "ecu_wsp"} <= names
+    # the sampler's own process (a multiprocessing child: it would read as a recorder) is
+    # left out of the tree it samples
+    assert not any(n.startswith("recorder:") for n in names), names
     for p in r["processes"].values():
         assert p["samples"] >= 5 and p["rss_mb_start"] > 0 and p["fds_start"] > 0
         assert p["rss_growth_mb_per_10min"] is not None

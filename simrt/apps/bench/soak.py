@@ -9,11 +9,13 @@ their pids for the whole soak, so their growth can be fitted. The Foxglove live 
 left on, on a free port (``port = 0``) with no client; the recording goes to a temporary
 folder (removed at the end; its size is reported).
 
-A sampler thread reads every ``period_s`` seconds, for the supervisor (this process) and
-each of its descendants (``/proc/<pid>/task/*/children``): VmRSS, RssAnon and RssShmem
+A sampler reads every ``period_s`` seconds, for the supervisor (this process) and each
+of its descendants (``/proc/<pid>/task/*/children``): VmRSS, RssAnon and RssShmem
 (``/proc/<pid>/status``), open descriptors (``/proc/<pid>/fd``), and the recording's size,
-into buffers allocated and written through before the run (the sampler lives in the
-supervisor it measures: a list growing per sample added 0.35 MB per 10 min to it).
+into buffers allocated and written through before the run. It runs in a process of its own
+(``sample_apart``; left out of the tree it samples), told by a thread here when the run is
+running: a sampler thread inside the supervisor measured itself too (a list growing per
+sample added 0.35 MB per 10 min to it).
 After the warm-up (``warmup_s`` once the loop runs) it fits RSS against time per process
 (least squares, MB per 10 min) and takes the descriptor change (last sample minus first).
 The run's summary gives the ring drops, overruns and CAN stale events (per minute of run).
@@ -29,6 +31,7 @@ tells a one-off (a heap extended once: a step, flat either side) from a leak (a 
 
 from __future__ import annotations
 
+import multiprocessing as mp
 import os
 import tempfile
 import threading
@@ -146,6 +149,7 @@ class Sampler(threading.Thread):
         self.names: list[str] = []
         self.roles: dict[int, str] = {root: "supervisor"}
         self.t_run: float | None = None  # monotonic s when the loop was first seen running
+        self.skip: int | None = None  # a pid of the tree not to sample (the sampler's own)
 
     @property
     def rows(self) -> list[tuple]:
@@ -185,6 +189,7 @@ class Sampler(threading.Thread):
                 self.t_run = now
             t = now - self.t_run
             tree = {self.root: 0, **descendants(self.root)}
+            tree.pop(self.skip, None)
             for pid, parent in tree.items():
                 if self.roles.get(pid, "?") == "?":  # "?": not exec'd yet, ask again
                     self.roles[pid] = role(pid, parent, self.roles)
@@ -194,6 +199,78 @@ class Sampler(threading.Thread):
             if self.n_rec < len(self._rec):
                 self._rec[self.n_rec] = (t, _dir_bytes(self.rec_dir))
                 self.n_rec += 1
+
+
+class _Flags:
+    """What the sampler process knows of the run: two events the bench sets."""
+
+    def __init__(self, running, done):
+        self.running, self.done = running, done
+
+    def status(self) -> dict:
+        live = self.running.is_set() and not self.done.is_set()
+        return {"state": "running" if live else "?"}
+
+
+def _sampler_main(root, rec_dir, period_s, samples, running, done, conn) -> None:
+    """Entry of the sampler process: sample root's tree (this process left out) while
+    ``running`` and not ``done``; send (rows, rec, full) on conn."""
+    sm = Sampler(_Flags(running, done), Path(rec_dir), period_s, root, samples=samples)
+    sm.skip = os.getpid()
+    sm.run()
+    conn.send((sm.rows, sm.rec, sm.full))
+
+
+class Samples:
+    """A sampler process's results, as ``report`` reads them."""
+
+    def __init__(self, rows: list, rec: list, full: bool):
+        self.rows, self.rec, self.full = rows, rec, full
+
+
+def sample_apart(sup: Supervisor, rec_dir: Path, period_s: float, samples: int):
+    """Start sampling this process's tree from a process of its own (so that the
+    supervisor's memory holds the daemon only), and a thread here that tells it when the
+    run is running and when it is over; returns ``finish()``, which gives the Samples."""
+    ctx = mp.get_context("spawn")
+    running, done = ctx.Event(), ctx.Event()
+    mine, theirs = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_sampler_main, name="simrt-soak-sampler", daemon=True,
+                       args=(os.getpid(), str(rec_dir), period_s, samples, running, done,
+                             theirs))
+    proc.start()
+    theirs.close()
+    halt = threading.Event()
+
+    def tell() -> None:  # the run's state, polled as the in-process sampler did
+        seen = False
+        while not halt.wait(0.2):
+            try:
+                live = sup.status().get("state") == "running"
+            except Exception:  # the supervisor's words may come and go while it re-arms
+                continue
+            if live and not seen:
+                seen = True
+                running.set()
+            elif seen and not live:
+                break
+        done.set()
+
+    th = threading.Thread(target=tell, name="soak-flags", daemon=True)
+    th.start()
+
+    def finish() -> Samples:
+        halt.set()
+        th.join(5)
+        done.set()
+        running.set()  # a sampler still waiting for the run: it ends at once
+        got = mine.recv() if mine.poll(30) else ([], [], False)
+        proc.join(10)
+        if proc.is_alive():
+            proc.kill()
+        return Samples(*got)
+
+    return finish
 
 
 def _slope_mb_per_10min(t: np.ndarray, kb: np.ndarray) -> float | None:
@@ -254,19 +331,16 @@ def soak(duration: float = 600.0, period_s: float | None = None,
     with tempfile.TemporaryDirectory(prefix="simrt-soak-") as tmp:
         sup = Supervisor(embedded_rig(duration, tmp, foxglove={"port": 0}), env={},
                          out=Path(tmp))
-        sampler = Sampler(sup, Path(tmp), period_s, os.getpid(),
-                          samples=int(duration / period_s) + 64)
-        sampler.start()
+        finish = sample_apart(sup, Path(tmp), period_s, int(duration / period_s) + 64)
         t0 = time.monotonic()
         code = sup.run()
         wall = time.monotonic() - t0
-        sampler.halt.set()
-        sampler.join(10)
+        sampler = finish()
         rec_end = _dir_bytes(Path(tmp))
     return report(sup.summary, code, sampler, duration, period_s, warmup_s, wall, rec_end)
 
 
-def report(summary: dict, code: int, sampler: Sampler, duration: float, period_s: float,
+def report(summary: dict, code: int, sampler: Sampler | Samples, duration: float, period_s: float,
            warmup_s: float, wall: float, rec_end: int) -> dict:
     """The soak's JSON: per process, totals, rates and goals."""
     procs = analyse(sampler.rows, warmup_s)
