@@ -71,6 +71,20 @@ def test_sampler_keeps_rows_in_its_buffers_and_says_when_full(tmp_path):
     assert sm.rec[0][1] == 1000 and [r[0] for r in rows[:3]] == sorted(r[0] for r in rows[:3])
 
 
+class _Arming:
+    def status(self):
+        return {"state": "arming"}
+
+
+def test_sampler_apart_ends_when_the_run_never_ran(tmp_path):
+    finish = S.sample_apart(_Arming(), tmp_path, 0.05, 10)
+    time.sleep(1.0)
+    t0 = time.monotonic()
+    got = finish()
+    assert time.monotonic() - t0 < 20  # not the 30 s wait for a reply that never comes
+    assert got.rows == [] and got.rec == [] and got.full is False
+
+
 @pytest.mark.realtime
 def test_short_soak_report():
     t0 = time.monotonic()

@@ -136,8 +136,8 @@ class Sampler(threading.Thread):
     def __init__(self, sup: Supervisor, rec_dir: Path, period_s: float, root: int,
                  samples: int = 1000):
         """samples: how many sampling times to hold (each: up to MAX_PROCS processes); the
-        buffers are written through up front, so that the sampler's own memory (it lives
-        in the supervisor it measures) does not grow while it samples."""
+        buffers are written through up front, so that the sampler's own memory does not
+        grow while it samples (``sample_apart`` runs it in a process of its own)."""
         super().__init__(name="soak-sampler", daemon=True)
         self.sup, self.rec_dir, self.period_s, self.root = sup, rec_dir, period_s, root
         self.halt = threading.Event()
@@ -201,22 +201,21 @@ class Sampler(threading.Thread):
                 self.n_rec += 1
 
 
-class _Flags:
-    """What the sampler process knows of the run: two events the bench sets."""
+class _Flag:
+    """What the sampler process knows of the run's state: an event the bench sets."""
 
-    def __init__(self, running, done):
-        self.running, self.done = running, done
+    def __init__(self, running):
+        self.running = running
 
     def status(self) -> dict:
-        live = self.running.is_set() and not self.done.is_set()
-        return {"state": "running" if live else "?"}
+        return {"state": "running" if self.running.is_set() else "?"}
 
 
 def _sampler_main(root, rec_dir, period_s, samples, running, done, conn) -> None:
-    """Entry of the sampler process: sample root's tree (this process left out) while
-    ``running`` and not ``done``; send (rows, rec, full) on conn."""
-    sm = Sampler(_Flags(running, done), Path(rec_dir), period_s, root, samples=samples)
-    sm.skip = os.getpid()
+    """Entry of the sampler process: sample root's tree (this process left out) from
+    ``running`` until ``done``; send (rows, rec, full) on conn."""
+    sm = Sampler(_Flag(running), Path(rec_dir), period_s, root, samples=samples)
+    sm.skip, sm.halt = os.getpid(), done  # done also ends a sampler that never saw a run
     sm.run()
     conn.send((sm.rows, sm.rec, sm.full))
 
@@ -233,7 +232,7 @@ def sample_apart(sup: Supervisor, rec_dir: Path, period_s: float, samples: int):
     supervisor's memory holds the daemon only), and a thread here that tells it when the
     run is running and when it is over; returns ``finish()``, which gives the Samples."""
     ctx = mp.get_context("spawn")
-    running, done = ctx.Event(), ctx.Event()
+    events = running, done = ctx.Event(), ctx.Event()
     mine, theirs = ctx.Pipe(duplex=False)
     proc = ctx.Process(target=_sampler_main, name="simrt-soak-sampler", daemon=True,
                        args=(os.getpid(), str(rec_dir), period_s, samples, running, done,
@@ -262,9 +261,11 @@ def sample_apart(sup: Supervisor, rec_dir: Path, period_s: float, samples: int):
     def finish() -> Samples:
         halt.set()
         th.join(5)
-        done.set()
-        running.set()  # a sampler still waiting for the run: it ends at once
-        got = mine.recv() if mine.poll(30) else ([], [], False)
+        events[1].set()  # done; the pair stays referenced until the sampler has it (spawn)
+        try:
+            got = mine.recv() if mine.poll(30) else ([], [], False)
+        except EOFError:  # the sampler died
+            got = ([], [], False)
         proc.join(10)
         if proc.is_alive():
             proc.kill()
@@ -296,9 +297,9 @@ def analyse(rows: list[tuple], warmup_s: float) -> dict:
         if a.size == 0:
             continue
         t, rss, anon, shmem, fds = a[:, 0], a[:, 1], a[:, 2], a[:, 3], a[:, 4]
-        rises = np.diff(rss)
-        at = int(np.argmax(rises)) if rises.size else 0
-        step = max(float(rises[at]), 0.0) if rises.size else 0.0
+        rises = np.diff(rss, prepend=rss[:1])
+        at = int(np.argmax(rises))
+        step = max(float(rises[at]), 0.0)
         label = name if sum(1 for k in keys if k[0] == name) == 1 else f"{name}:{pid}"
         out[label] = {
             "pid": pid, "samples": int(t.size), "span_s": round(float(np.ptp(t)), 1),
@@ -312,7 +313,7 @@ def analyse(rows: list[tuple], warmup_s: float) -> dict:
             # the largest rise between two samples, and when: a one-off (a heap extended
             # once) reads as a step with flat parts either side, a leak as a slope
             "rss_largest_step_mb": round(float(step) / 1024, 3),
-            "rss_largest_step_at_s": round(float(t[at + 1]), 1) if step > 0 else None,
+            "rss_largest_step_at_s": round(float(t[at]), 1) if step > 0 else None,
             "anon_growth_2nd_half_mb_per_10min": _round(_slope_mb_per_10min(*_half(t, anon))),
             "fds_start": int(fds[0]), "fds_end": int(fds[-1]),
             "fd_leak": int(fds[-1] - fds[0])}
